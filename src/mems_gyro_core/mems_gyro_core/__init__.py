@@ -1,0 +1,1 @@
+"""mems_gyro_core."""

@@ -1,0 +1,514 @@
+"""Parameter schema, ROS 2 params-YAML loading and validation.
+
+One schema serves every consumer: the reference engine reads a params file
+through :func:`load_config`, and each ROS node declares exactly these
+parameters (with descriptors built from :data:`SCHEMA`) and hands their values
+to :func:`config_from_flat`.  So a value is validated by the same code,
+with the same message, whichever way it enters.  Values are SI; the
+nondimensionalisation happens later, in :mod:`mems_gyro_core.design`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A parameter is missing, of the wrong type, out of range or inconsistent."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    kind: str  # 'double' | 'integer' | 'bool' | 'string' | 'double_array' | 'string_array'
+    default: Any
+    description: str
+    low: Optional[float] = None
+    high: Optional[float] = None
+    choices: Optional[Tuple[str, ...]] = None
+    unit: str = ''
+
+    def range_text(self) -> str:
+        if self.choices:
+            return 'one of ' + ', '.join(repr(c) for c in self.choices)
+        if self.low is not None or self.high is not None:
+            return f'[{self.low}, {self.high}]'
+        return 'any'
+
+
+def _d(name, default, desc, low=None, high=None, unit=''):
+    return ParamSpec(name, 'double', float(default), desc, low, high, None, unit)
+
+
+def _i(name, default, desc, low=None, high=None):
+    return ParamSpec(name, 'integer', int(default), desc, low, high)
+
+
+def _b(name, default, desc):
+    return ParamSpec(name, 'bool', bool(default), desc)
+
+
+def _s(name, default, desc, choices=None):
+    return ParamSpec(name, 'string', default, desc, None, None, choices)
+
+
+SCENARIO_COMPONENTS = ('constant', 'step', 'sine', 'chirp', 'ramp', 'csv')
+
+SCHEMA: Tuple[ParamSpec, ...] = (
+    # ---- the gyro (Table I) -------------------------------------------------
+    _d('gyro.mass_kg', 0.57e-8, 'proof mass m', 1e-15, 1e-3, 'kg'),
+    _d('gyro.drive_stiffness_n_per_m', 80.98,
+       'drive-axis stiffness k_xx; sets w0 = sqrt(k_xx/m), the drive frequency', 1e-9, 1e9, 'N/m'),
+    _d('gyro.mode_mismatch', 0.0,
+       'actual sense/drive frequency mismatch w_y/w_x - 1 (unknown to the controller)', -0.2, 0.2),
+    _d('gyro.sense_quality_factor', 15837.0, 'sense-axis quality factor Q_y (sets d_yy)', 1.0, 1e8),
+    _d('gyro.drive_quality_factor', 1584.0,
+       'drive-axis Q_x; the drive is held ideal, so it is reported, not simulated', 1.0, 1e8),
+    _d('gyro.cross_stiffness_n_per_m', 0.08098,
+       'cross stiffness k_xy (quadrature); w_xy = k_xy/k_xx', -1e6, 1e6, 'N/m'),
+    _d('gyro.cross_damping_n_s_per_m', 0.0,
+       'cross damping d_xy: a zero-rate output indistinguishable from rate', -1.0, 1.0, 'N s/m'),
+    _d('gyro.drive_amplitude_m', 1.0e-6, 'drive amplitude X of x = X sin(w_x t)', 1e-12, 1e-3, 'm'),
+    _d('gyro.length_scale_m', 1.0e-6, 'reference length q0 of the nondimensionalisation', 1e-12, 1.0, 'm'),
+    # ---- noise ----------------------------------------------------------------
+    _b('noise.enabled', True, 'add Brownian force noise and position-sensing noise'),
+    _d('noise.temperature_k', 300.0, 'temperature of the Brownian force noise 4 k_B T d_yy', 0.0, 1e4, 'K'),
+    _d('noise.position_m_per_rthz', 1.1118e-12,
+       'one-sided position-sensing noise density', 0.0, 1e-3, 'm/sqrt(Hz)'),
+    _i('noise.seed', 1, 'seed of the noise generator (same seed, same run, bit for bit)', 0, 2 ** 63 - 1),
+    # ---- the discrete loop ----------------------------------------------------
+    _i('loop.samples_per_cycle', 64, 'loop samples per drive cycle N', 16, 512),
+    # ---- force-balance compensator C (Table II) -------------------------------
+    _s('controller.compensator', 'velocity_lead',
+       'velocity_lead: C(s) = c w_f s/(s+w_f) discretised; coefficients: C(z) from num_z/den_z',
+       ('velocity_lead', 'coefficients')),
+    _d('controller.velocity_gain_n_s_per_m', 6.7940e-4,
+       'c of the band-limited velocity feedback (R1: m w0, i.e. k_d = 1)', 0.0, 1e6, 'N s/m'),
+    _d('controller.velocity_corner_hz', 189703.0,
+       'corner w_f/2pi of the velocity feedback (R1: 10 w0)', 1e-3, 1e12, 'Hz'),
+    _s('controller.discretization', 'bilinear', 'how C(s) becomes C(z)',
+       ('bilinear', 'zoh', 'foh', 'backward_diff')),
+    ParamSpec('controller.num_z', 'double_array', [0.0],
+              'C(z) numerator in powers of z^-1, position [m] to force [N]; u_C = -C y', unit='N/m'),
+    ParamSpec('controller.den_z', 'double_array', [1.0], 'C(z) denominator, den_z[0] = 1'),
+    _d('controller.nominal_mode_mismatch', 0.0,
+       'mode mismatch of the design model used for the loop phase at w_x', -0.2, 0.2),
+    # ---- adaptive add-on (Table II) -------------------------------------------
+    _b('addon.enabled', True, 'run the adaptive add-on; off gives the conventional force balance alone'),
+    _d('addon.bpf_center_ratio', 1.0, 'band-pass centre / drive frequency', 0.5, 2.0),
+    _d('addon.bpf_bandwidth_hz', 500.0, 'band-pass -3 dB width', 1e-3, 1e9, 'Hz'),
+    _i('addon.bpf_order', 2, 'band-pass order: 2 (one resonator) or 4 (two cascaded)', 2, 4),
+    _d('addon.rate_bandwidth_hz', 50.0, 'rate-estimate bandwidth a/2pi (eq. 16); sets gamma_Omega', 1e-6, 1e9, 'Hz'),
+    _d('addon.quadrature_bandwidth_hz', 50.0, 'quadrature-estimate bandwidth; sets gamma_q', 1e-6, 1e9, 'Hz'),
+    _b('addon.hold_compensated_regressor', True,
+       'build f_hat with the hold-equivalent regressor (half-sample advance) so a ZOH force cancels the continuous one'),
+    _b('addon.compensate_psi', True, 'rotate the regressor of the adaptation law by psi (decouples rate/quadrature)'),
+    _i('addon.block_samples', 64, 'samples per compensation update (u_C block)', 1, 1 << 20),
+    _i('addon.staleness_blocks', 1, 'blocks between the end of a u_C block and the use of its compensation', 0, 64),
+    _d('addon.initial_rate_rad_s', 0.0, 'initial rate estimate', -1e4, 1e4, 'rad/s'),
+    _d('addon.initial_quadrature_rad_s', 0.0, 'initial quadrature estimate, as an equivalent rate', -1e7, 1e7, 'rad/s'),
+    # ---- conventional demodulator ---------------------------------------------
+    _d('demodulator.lpf_cutoff_hz', 50.0, 'Butterworth low-pass cut-off of the cos/sin demodulator', 1e-6, 1e9, 'Hz'),
+    _i('demodulator.lpf_order', 2, 'Butterworth order', 1, 8),
+    _b('demodulator.compensate_loop_phase', True,
+       'demodulate with references rotated by the nominal arg T(w_x) and scaled by 1/|T|'),
+    # ---- outputs and run --------------------------------------------------------
+    _d('output_rate_hz', 10000.0, 'rate of the estimate topics (boxcar mean over each interval)', 1e-3, 1e9, 'Hz'),
+    _d('duration_s', 0.03, 'simulated time of a run; every node exits at its end', 0.0, 1e6, 's'),
+    _i('clock_period_samples', 64, 'loop samples between /clock messages', 1, 1 << 30),
+    _b('publish_clock', True,
+       'the plant publishes /clock (with several gyros in one graph, let one plant do it)'),
+    _d('loop_timeout_s', 10.0, 'wall time a node waits for a loop message before stopping the graph', 0.1, 1e6, 's'),
+    _i('wait_for_observers', 0,
+       'before sample 0, wait until this many observers (recorders, probes) subscribe to every topic '
+       'the node publishes, besides its loop peer', 0, 1000),
+    _s('frame_id', 'gyro', 'frame_id of every stamped message (the gyro frame; z is the sensed axis)'),
+    # ---- scenario ---------------------------------------------------------------
+    ParamSpec('scenario.components', 'string_array', ['step'],
+              'sum of rate profiles: any of ' + ', '.join(SCENARIO_COMPONENTS)),
+    _d('scenario.sample_rate_hz', 100000.0, 'rate of rate_input samples (each held until the next)', 1e-3, 1e10, 'Hz'),
+    _d('scenario.lead_s', 0.0005, 'how far the scenario may run ahead of the plant (simulated)', 0.0, 1e3, 's'),
+    _d('scenario.constant.rate_rad_s', 0.0, 'constant rate', -1e4, 1e4, 'rad/s'),
+    _d('scenario.step.rate_rad_s', 0.08726646259971647, 'step height (R1: 5 deg/s)', -1e4, 1e4, 'rad/s'),
+    _d('scenario.step.time_s', 0.0, 'step time', 0.0, 1e6, 's'),
+    _d('scenario.sine.amplitude_rad_s', 0.08726646259971647, 'sine amplitude', -1e4, 1e4, 'rad/s'),
+    _d('scenario.sine.frequency_hz', 50.0, 'sine frequency', 0.0, 1e9, 'Hz'),
+    _d('scenario.sine.phase_rad', 0.0, 'sine phase at t = 0', -1e3, 1e3, 'rad'),
+    _d('scenario.chirp.amplitude_rad_s', 0.08726646259971647, 'chirp amplitude', -1e4, 1e4, 'rad/s'),
+    _d('scenario.chirp.start_hz', 1.0, 'chirp start frequency', 0.0, 1e9, 'Hz'),
+    _d('scenario.chirp.end_hz', 200.0, 'chirp end frequency', 0.0, 1e9, 'Hz'),
+    _d('scenario.chirp.duration_s', 0.1, 'linear sweep time (then it holds end_hz)', 1e-9, 1e6, 's'),
+    _d('scenario.ramp.slope_rad_s2', 1.0, 'ramp slope', -1e9, 1e9, 'rad/s^2'),
+    _d('scenario.ramp.start_s', 0.0, 'ramp start', 0.0, 1e6, 's'),
+    _d('scenario.ramp.end_s', 1e6, 'ramp end (then it holds)', 0.0, 1e9, 's'),
+    _s('scenario.csv.path', '', 'CSV of time_s,rate_rad_s rows (header optional); relative to the params file'),
+    _s('scenario.csv.interpolation', 'linear', 'between CSV rows', ('linear', 'hold')),
+    _d('scenario.quadrature_drift_per_s', 0.0,
+       'relative linear drift of k_xy: k_xy(t) = k_xy (1 + r t)', -1e6, 1e6, '1/s'),
+)
+
+SCHEMA_BY_NAME: Dict[str, ParamSpec] = {p.name: p for p in SCHEMA}
+
+
+# ---------------------------------------------------------------------------
+# typed configuration
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GyroParams:
+    mass_kg: float
+    drive_stiffness_n_per_m: float
+    mode_mismatch: float
+    sense_quality_factor: float
+    drive_quality_factor: float
+    cross_stiffness_n_per_m: float
+    cross_damping_n_s_per_m: float
+    drive_amplitude_m: float
+    length_scale_m: float
+
+
+@dataclass(frozen=True)
+class NoiseParams:
+    enabled: bool
+    temperature_k: float
+    position_m_per_rthz: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    compensator: str
+    velocity_gain_n_s_per_m: float
+    velocity_corner_hz: float
+    discretization: str
+    num_z: Tuple[float, ...]
+    den_z: Tuple[float, ...]
+    nominal_mode_mismatch: float
+
+
+@dataclass(frozen=True)
+class AddonParams:
+    enabled: bool
+    bpf_center_ratio: float
+    bpf_bandwidth_hz: float
+    bpf_order: int
+    rate_bandwidth_hz: float
+    quadrature_bandwidth_hz: float
+    hold_compensated_regressor: bool
+    compensate_psi: bool
+    block_samples: int
+    staleness_blocks: int
+    initial_rate_rad_s: float
+    initial_quadrature_rad_s: float
+
+
+@dataclass(frozen=True)
+class DemodulatorParams:
+    lpf_cutoff_hz: float
+    lpf_order: int
+    compensate_loop_phase: bool
+
+
+@dataclass(frozen=True)
+class ScenarioParams:
+    components: Tuple[str, ...]
+    sample_rate_hz: float
+    lead_s: float
+    constant_rate_rad_s: float
+    step_rate_rad_s: float
+    step_time_s: float
+    sine_amplitude_rad_s: float
+    sine_frequency_hz: float
+    sine_phase_rad: float
+    chirp_amplitude_rad_s: float
+    chirp_start_hz: float
+    chirp_end_hz: float
+    chirp_duration_s: float
+    ramp_slope_rad_s2: float
+    ramp_start_s: float
+    ramp_end_s: float
+    csv_path: str
+    csv_interpolation: str
+    quadrature_drift_per_s: float
+
+
+@dataclass(frozen=True)
+class GyroConfig:
+    """Every parameter of one gyro configuration, validated, in SI units."""
+
+    gyro: GyroParams
+    noise: NoiseParams
+    samples_per_cycle: int
+    controller: ControllerParams
+    addon: AddonParams
+    demodulator: DemodulatorParams
+    scenario: ScenarioParams
+    output_rate_hz: float
+    duration_s: float
+    clock_period_samples: int
+    publish_clock: bool
+    loop_timeout_s: float
+    wait_for_observers: int
+    frame_id: str
+    source: str = ''
+    flat: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+    def with_overrides(self, **overrides: Any) -> 'GyroConfig':
+        """A copy with dotted-name overrides, e.g. ``{'gyro.mode_mismatch': 0.01}``.
+
+        Keyword names use ``__`` for the dot: ``gyro__mode_mismatch=0.01``.
+        """
+        flat = dict(self.flat)
+        for key, value in overrides.items():
+            flat[key.replace('__', '.')] = value
+        return config_from_flat(flat, source=self.source)
+
+    def with_values(self, values: Mapping[str, Any]) -> 'GyroConfig':
+        flat = dict(self.flat)
+        flat.update(values)
+        return config_from_flat(flat, source=self.source)
+
+
+# ---------------------------------------------------------------------------
+# loading
+# ---------------------------------------------------------------------------
+def _flatten(prefix: str, tree: Mapping[str, Any], out: Dict[str, Any], where: str) -> None:
+    for key, value in tree.items():
+        name = f'{prefix}.{key}' if prefix else str(key)
+        if isinstance(value, Mapping):
+            _flatten(name, value, out, where)
+        else:
+            out[name] = value
+
+
+def _section_matches(section: str, node_name: Optional[str]) -> bool:
+    """ROS 2 params-file node keys: fully qualified names with ``/**`` and ``*`` wildcards."""
+    if section in ('/**', '**'):
+        return True
+    if node_name is None:
+        return False
+    pat = '/' + section.lstrip('/')
+    fqn = '/' + node_name.lstrip('/')
+    rx = ''
+    i = 0
+    while i < len(pat):
+        if pat.startswith('/**', i):
+            rx += '(/[^/]+)*'
+            i += 3
+        elif pat[i] == '*':
+            rx += '[^/]*'
+            i += 1
+        else:
+            rx += re.escape(pat[i])
+            i += 1
+    return re.fullmatch(rx, fqn) is not None
+
+
+def read_params_file(path: str, node_name: Optional[str] = None) -> Dict[str, Any]:
+    """Flat ``{dotted.name: value}`` from a ROS 2 params file.
+
+    Sections ``/**`` apply to every node; a section named after ``node_name``
+    (with or without namespace) overrides them, as ``--params-file`` does.
+    """
+    try:
+        with open(path, 'r', encoding='utf-8') as f:
+            doc = yaml.safe_load(f)
+    except OSError as exc:
+        raise ConfigError(f'cannot read params file {path!r}: {exc.strerror}') from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'params file {path!r} is not valid YAML: {exc}') from exc
+    if not isinstance(doc, Mapping):
+        raise ConfigError(f'params file {path!r}: expected a mapping of node sections, e.g. "/**:"')
+    flat: Dict[str, Any] = {}
+    ordered = sorted(doc.items(), key=lambda kv: 0 if str(kv[0]) in ('/**', '**') else 1)
+    for section, body in ordered:
+        if not _section_matches(str(section), node_name):
+            continue
+        if not isinstance(body, Mapping) or 'ros__parameters' not in body:
+            raise ConfigError(f'params file {path!r}: section {section!r} needs a "ros__parameters:" mapping')
+        params = body['ros__parameters']
+        if not isinstance(params, Mapping):
+            raise ConfigError(f'params file {path!r}: {section}.ros__parameters must be a mapping')
+        _flatten('', params, flat, path)
+    return flat
+
+
+def load_config(path: str, node_name: Optional[str] = None,
+                overrides: Optional[Mapping[str, Any]] = None) -> GyroConfig:
+    flat = read_params_file(path, node_name)
+    if overrides:
+        flat.update(overrides)
+    return config_from_flat(flat, source=os.path.abspath(path))
+
+
+# ---------------------------------------------------------------------------
+# validation
+# ---------------------------------------------------------------------------
+IGNORED_KEYS = frozenset({'use_sim_time', 'start_type_description_service'})
+
+
+def _check_value(spec: ParamSpec, value: Any) -> Any:
+    name = spec.name
+    k = spec.kind
+    if k == 'double':
+        if isinstance(value, bool) or not isinstance(value, float):
+            if isinstance(value, int) and not isinstance(value, bool):
+                raise ConfigError(f'{name}: expected a double, got the integer {value} '
+                                  f'(write {value}.0: ROS 2 types YAML values by how they are written)')
+            raise ConfigError(f'{name}: expected a double, got {type(value).__name__} {value!r}')
+        if not math.isfinite(value):
+            raise ConfigError(f'{name}: {value} is not finite; allowed range {spec.range_text()}')
+    elif k == 'integer':
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f'{name}: expected an integer, got {type(value).__name__} {value!r}')
+    elif k == 'bool':
+        if not isinstance(value, bool):
+            raise ConfigError(f'{name}: expected true or false, got {value!r}')
+    elif k == 'string':
+        if not isinstance(value, str):
+            raise ConfigError(f'{name}: expected a string, got {type(value).__name__} {value!r}')
+        if spec.choices and value not in spec.choices:
+            raise ConfigError(f'{name}: {value!r} is not allowed; {spec.range_text()}')
+    elif k == 'double_array':
+        if not isinstance(value, (list, tuple)) or not value:
+            raise ConfigError(f'{name}: expected a non-empty list of doubles, got {value!r}')
+        for v in value:
+            if isinstance(v, bool) or not isinstance(v, float) or not math.isfinite(v):
+                raise ConfigError(f'{name}: every element must be a finite double (write 1.0, not 1), got {v!r}')
+        value = tuple(float(v) for v in value)
+    elif k == 'string_array':
+        if not isinstance(value, (list, tuple)) or not value or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f'{name}: expected a non-empty list of strings, got {value!r}')
+        value = tuple(value)
+    if k in ('double', 'integer'):
+        if spec.low is not None and value < spec.low or spec.high is not None and value > spec.high:
+            raise ConfigError(f'{name} = {value} is out of range; allowed range {spec.range_text()}'
+                              + (f' {spec.unit}' if spec.unit else ''))
+    return value
+
+
+def config_from_flat(flat: Mapping[str, Any], source: str = '') -> GyroConfig:
+    """Validate a flat parameter mapping and build the typed configuration."""
+    unknown = sorted(k for k in flat if k not in SCHEMA_BY_NAME and k not in IGNORED_KEYS
+                     and not k.startswith('qos_overrides.'))
+    if unknown:
+        hint = []
+        for u in unknown:
+            close = [n for n in SCHEMA_BY_NAME if n.split('.')[-1] == u.split('.')[-1]]
+            hint.append(u + (f' (did you mean {close[0]}?)' if close else ''))
+        raise ConfigError('unknown parameter(s): ' + ', '.join(hint))
+    v: Dict[str, Any] = {}
+    for spec in SCHEMA:
+        raw = flat.get(spec.name, spec.default)
+        v[spec.name] = _check_value(spec, raw)
+
+    def sect(prefix: str, cls, rename: Optional[Dict[str, str]] = None):
+        kwargs = {}
+        for fname in cls.__dataclass_fields__:
+            key = (rename or {}).get(fname, f'{prefix}.{fname}')
+            kwargs[fname] = v[key]
+        return cls(**kwargs)
+
+    scenario_keys = {f: 'scenario.' + f.replace('_', '.', 1) if f.split('_')[0] in SCENARIO_COMPONENTS
+                     else 'scenario.' + f for f in ScenarioParams.__dataclass_fields__}
+    cfg = GyroConfig(
+        gyro=sect('gyro', GyroParams),
+        noise=sect('noise', NoiseParams),
+        samples_per_cycle=v['loop.samples_per_cycle'],
+        controller=sect('controller', ControllerParams),
+        addon=sect('addon', AddonParams),
+        demodulator=sect('demodulator', DemodulatorParams),
+        scenario=sect('scenario', ScenarioParams, scenario_keys),
+        output_rate_hz=v['output_rate_hz'],
+        duration_s=v['duration_s'],
+        clock_period_samples=v['clock_period_samples'],
+        publish_clock=v['publish_clock'],
+        loop_timeout_s=v['loop_timeout_s'],
+        wait_for_observers=v['wait_for_observers'],
+        frame_id=v['frame_id'],
+        source=source,
+        flat={k: flat[k] for k in flat if k in SCHEMA_BY_NAME},
+    )
+    _check_consistency(cfg)
+    return cfg
+
+
+def _check_consistency(cfg: GyroConfig) -> None:
+    c = cfg.controller
+    if c.compensator == 'coefficients':
+        if len(c.den_z) < 1 or c.den_z[0] != 1.0:
+            raise ConfigError('controller.den_z: the first coefficient must be 1.0 (monic denominator)')
+        if len(c.num_z) > len(c.den_z):
+            raise ConfigError('controller.num_z: more coefficients than controller.den_z (C(z) must be proper)')
+        if all(x == 0.0 for x in c.num_z):
+            raise ConfigError('controller.num_z: all zero; with compensator = coefficients give C(z)')
+    elif c.velocity_gain_n_s_per_m <= 0.0:
+        raise ConfigError('controller.velocity_gain_n_s_per_m must be > 0 for the velocity_lead compensator')
+    a = cfg.addon
+    if a.bpf_order not in (2, 4):
+        raise ConfigError(f'addon.bpf_order = {a.bpf_order}: allowed values 2 or 4')
+    f0 = math.sqrt(cfg.gyro.drive_stiffness_n_per_m / cfg.gyro.mass_kg) / (2 * math.pi)
+    fs = f0 * cfg.samples_per_cycle
+    if a.bpf_bandwidth_hz >= a.bpf_center_ratio * f0:
+        raise ConfigError(f'addon.bpf_bandwidth_hz = {a.bpf_bandwidth_hz} must be below the band-pass centre '
+                          f'{a.bpf_center_ratio * f0:.1f} Hz')
+    if cfg.demodulator.lpf_cutoff_hz >= f0:
+        raise ConfigError(f'demodulator.lpf_cutoff_hz = {cfg.demodulator.lpf_cutoff_hz} must be below the '
+                          f'drive frequency {f0:.1f} Hz (it must remove the 2 w_x terms)')
+    if cfg.output_rate_hz > fs:
+        raise ConfigError(f'output_rate_hz = {cfg.output_rate_hz} exceeds the loop rate {fs:.1f} Hz')
+    if cfg.scenario.sample_rate_hz > fs:
+        raise ConfigError(f'scenario.sample_rate_hz = {cfg.scenario.sample_rate_hz} exceeds the loop rate {fs:.1f} Hz')
+    for comp in cfg.scenario.components:
+        if comp not in SCENARIO_COMPONENTS:
+            raise ConfigError(f'scenario.components: {comp!r} is not a profile; allowed: '
+                              + ', '.join(SCENARIO_COMPONENTS))
+    if len(set(cfg.scenario.components)) != len(cfg.scenario.components):
+        raise ConfigError('scenario.components: each profile may appear once (they are summed)')
+    if 'csv' in cfg.scenario.components and not cfg.scenario.csv_path:
+        raise ConfigError('scenario.csv.path: required when scenario.components has "csv"')
+    clock_s = cfg.clock_period_samples / fs
+    if cfg.scenario.lead_s <= clock_s + 1.0 / cfg.scenario.sample_rate_hz:
+        raise ConfigError(f'scenario.lead_s = {cfg.scenario.lead_s} must exceed one /clock period '
+                          f'({clock_s:.3g} s) plus one scenario sample ({1.0 / cfg.scenario.sample_rate_hz:.3g} s), '
+                          'or the plant would wait for a rate the scenario may not yet publish')
+    if cfg.scenario.ramp_end_s < cfg.scenario.ramp_start_s:
+        raise ConfigError('scenario.ramp.end_s must not be before scenario.ramp.start_s')
+
+
+def schema_names() -> List[str]:
+    return [p.name for p in SCHEMA]
+
+
+def to_params_yaml(flat: Mapping[str, Any], section: str = '/**') -> str:
+    """Render a flat mapping as a ROS 2 params file (nested, doubles as doubles)."""
+    tree: Dict[str, Any] = {}
+    for name, value in flat.items():
+        node = tree
+        parts = name.split('.')
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = list(value) if isinstance(value, tuple) else value
+    return yaml.safe_dump({section: {'ros__parameters': tree}}, sort_keys=False)
+
+
+def schema_markdown() -> str:
+    """The parameter table of the README (kept equal to the schema by a test)."""
+    rows = ['| parameter | type | default | range | meaning |', '|---|---|---|---|---|']
+    for p in SCHEMA:
+        default = p.default
+        if isinstance(default, (list, tuple)):
+            default = '[' + ', '.join(str(x) for x in default) + ']'
+        rng = p.range_text() if (p.choices or p.low is not None or p.high is not None) else ''
+        unit = f' [{p.unit}]' if p.unit else ''
+        rows.append(f'| `{p.name}` | {p.kind} | `{default}` | {rng} | {p.description}{unit} |')
+    return '\n'.join(rows)
+
+
+if __name__ == '__main__':
+    print(schema_markdown())

@@ -1,0 +1,66 @@
+"""Sample index <-> ROS stamp, and the drive phase of a sample.
+
+R1's sample period (823.6 ns at 64 samples per cycle) is not a whole number of
+nanoseconds, so a stamp is always computed from the index, never by adding a
+rounded period; the index is recovered from any loop stamp by rounding
+(the period is hundreds of ns, the rounding error below one).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import List, Tuple
+
+
+@dataclass(frozen=True)
+class Timebase:
+    samples_per_cycle: int
+    drive_frequency_hz: float
+
+    @property
+    def sample_rate_hz(self) -> float:
+        return self.samples_per_cycle * self.drive_frequency_hz
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.sample_rate_hz
+
+    @property
+    def period_ns(self) -> float:
+        return 1e9 / self.sample_rate_hz
+
+    def stamp_ns(self, k: int) -> int:
+        return int(round(k * self.period_ns))
+
+    def index_from_ns(self, ns: int) -> int:
+        return int(round(ns / self.period_ns))
+
+    def time_s(self, k: int) -> float:
+        return k * self.period_s
+
+    def samples_in(self, duration_s: float) -> int:
+        """Loop samples in a run of ``duration_s`` (sample k covers [t_k, t_k+1))."""
+        return int(math.floor(duration_s * self.sample_rate_hz + 1e-9))
+
+
+def split_ns(ns: int) -> Tuple[int, int]:
+    """(sec, nanosec) of a builtin_interfaces/Time."""
+    return ns // 1_000_000_000, ns % 1_000_000_000
+
+
+def join_ns(sec: int, nanosec: int) -> int:
+    return sec * 1_000_000_000 + nanosec
+
+
+def phase_tables(samples_per_cycle: int, advance_rad: float = 0.0) -> Tuple[List[float], List[float]]:
+    """cos and sin of the drive phase 2 pi p / N + advance, p = 0..N-1.
+
+    The drive runs at exactly one cycle per N samples, so every periodic
+    signal of the loop is a table lookup by ``k % N``: no per-sample trig, and
+    the same floats in every process.
+    """
+    n = samples_per_cycle
+    c = [math.cos(2.0 * math.pi * p / n + advance_rad) for p in range(n)]
+    s = [math.sin(2.0 * math.pi * p / n + advance_rad) for p in range(n)]
+    return c, s

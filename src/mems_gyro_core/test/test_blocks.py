@@ -1,0 +1,131 @@
+"""Protocol guarantees of the step objects, stamps and determinism."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mems_gyro_core import engine
+from mems_gyro_core.blocks import (AdaptiveAddon, Compensation, ForceBalanceController, InputError,
+                                   ProtocolError, RateHold, SensePlant)
+from mems_gyro_core.design import build_design
+from mems_gyro_core.scenario import ScenarioSampler, profile_of
+from mems_gyro_core.timebase import Timebase
+
+
+def test_stamp_index_round_trip_over_long_runs():
+    tb = Timebase(64, 18970.186040016306)
+    assert tb.period_ns == pytest.approx(823.66, abs=0.01)
+    for k in list(range(0, 5000)) + [10 ** 6 + 7, 10 ** 9 + 3, 3 * 10 ** 10 + 1]:
+        assert tb.index_from_ns(tb.stamp_ns(k)) == k
+    # a stamp is computed from the index, not accumulated
+    assert tb.stamp_ns(10 ** 6) == round(10 ** 6 * tb.period_ns)
+
+
+def test_controller_rejects_duplicates_gaps_and_nan(quiet_cfg):
+    d = build_design(quiet_cfg)
+    c = ForceBalanceController(d)
+    c.step(0, 0.0)
+    with pytest.raises(ProtocolError, match='duplicate'):
+        c.step(0, 0.0)
+    with pytest.raises(ProtocolError, match='gap'):
+        c.step(2, 0.0)
+    with pytest.raises(InputError, match='non-finite position at sample 1'):
+        c.step(1, float('nan'))
+    # the rejected NaN changed nothing: sample 1 is still expected
+    c.step(1, 0.0)
+
+
+def test_compensation_order_is_enforced(quiet_cfg):
+    d = build_design(quiet_cfg)
+    c = ForceBalanceController(d)
+    M, S = d.block_samples, d.staleness_blocks
+    first = (1 + S) * M
+    with pytest.raises(ProtocolError, match='gap'):
+        c.offer_compensation(Compensation(first + M, 0.0, 0.0))
+    c.offer_compensation(Compensation(first, 0.1, 0.0))
+    with pytest.raises(ProtocolError, match='duplicate or stale'):
+        c.offer_compensation(Compensation(first, 0.1, 0.0))
+    with pytest.raises(InputError):
+        c.offer_compensation(Compensation(first + M, float('nan'), 0.0))
+    assert not c.waiting_for_compensation(first)
+    for k in range(first + 1):
+        c.step(k, 0.0)
+    assert c.waiting_for_compensation(first + M)
+    for k in range(first + 1, first + M):
+        c.step(k, 0.0)
+    with pytest.raises(ProtocolError, match='not received'):
+        c.step(first + M, 0.0)
+
+
+def test_addon_emits_compensation_per_block_with_staleness(quiet_cfg):
+    d = build_design(quiet_cfg.with_values({'addon.block_samples': 32, 'addon.staleness_blocks': 2}))
+    a = AdaptiveAddon(d)
+    got = [c for k in range(200) if (c := a.step(k, 1e-12)) is not None]
+    assert [c.applies_from for c in got] == [32 * (b + 1) + 64 for b in range(len(got))]
+    with pytest.raises(ProtocolError):
+        a.step(5, 0.0)
+
+
+def test_plant_protocol(quiet_cfg):
+    p = SensePlant(build_design(quiet_cfg))
+    with pytest.raises(ProtocolError):
+        p.advance(0.0, 0.0)
+    p.measure()
+    with pytest.raises(ProtocolError):
+        p.measure()
+    with pytest.raises(InputError):
+        p.advance(float('inf'), 0.0)
+
+
+def test_rate_hold_waits_for_the_next_sample():
+    h = RateHold()
+    assert not h.ready(0)
+    h.push(0, 1.0)
+    assert not h.ready(0)          # sample 0 holds until the next stamp, unknown yet
+    h.push(100, 2.0)
+    assert h.ready(99) and h.value_at(99) == 1.0
+    assert not h.ready(100)
+    with pytest.raises(ProtocolError, match='not after'):
+        h.push(100, 3.0)
+    h.finished = True
+    assert h.ready(10 ** 9) and h.value_at(10 ** 9) == 2.0
+
+
+def test_profiles(tmp_path, r1_cfg):
+    csv = tmp_path / 'rate.csv'
+    csv.write_text('time_s,rate_rad_s\n0.0,0.0\n0.01,1.0\n0.02,1.0\n')
+    cfg = r1_cfg.with_values({'scenario.components': ['constant', 'sine', 'csv'],
+                              'scenario.constant.rate_rad_s': 0.5,
+                              'scenario.sine.amplitude_rad_s': 0.1, 'scenario.sine.frequency_hz': 100.0,
+                              'scenario.csv.path': str(csv)})
+    f = profile_of(cfg.scenario)
+    t = 0.0025
+    assert f(t) == pytest.approx(0.5 + 0.1 * math.sin(2 * math.pi * 100 * t) + 0.25)
+    ch = profile_of(r1_cfg.with_values({'scenario.components': ['chirp'], 'scenario.chirp.start_hz': 10.0,
+                                        'scenario.chirp.end_hz': 20.0, 'scenario.chirp.duration_s': 1.0}).scenario)
+    assert ch(0.5) == pytest.approx(0.08726646259971647 * math.sin(2 * math.pi * (10 * 0.5 + 0.5 * 10 * 0.25)))
+    rp = profile_of(r1_cfg.with_values({'scenario.components': ['ramp'], 'scenario.ramp.slope_rad_s2': 2.0,
+                                        'scenario.ramp.start_s': 0.1, 'scenario.ramp.end_s': 0.2}).scenario)
+    assert (rp(0.05), rp(0.15), rp(0.5)) == pytest.approx((0.0, 0.1, 0.2))
+    s = ScenarioSampler(r1_cfg)
+    assert s.sample(3) == (30000, r1_cfg.scenario.step_rate_rad_s)
+
+
+def test_same_seed_same_run_different_seed_differs(r1_cfg):
+    a = engine.run(r1_cfg, duration_s=0.002)
+    b = engine.run(r1_cfg, duration_s=0.002)
+    c = engine.run(r1_cfg.with_values({'noise.seed': 2}), duration_s=0.002)
+    for name in ('rate_estimate', 'quadrature_estimate', 'conventional/rate_estimate'):
+        assert np.array_equal(a.streams[name].values, b.streams[name].values)
+        assert np.array_equal(a.streams[name].stamps_ns, b.streams[name].stamps_ns)
+        assert not np.array_equal(a.streams[name].values, c.streams[name].values)
+
+
+def test_output_streams_are_stamped_on_the_sample_grid(quiet_cfg):
+    r = engine.run(quiet_cfg, duration_s=0.001)
+    d = r.design
+    s = r.streams['rate_estimate']
+    idx = [d.timebase.index_from_ns(int(x)) for x in s.stamps_ns]
+    assert idx == list(range(d.output_decimation - 1, r.samples, d.output_decimation))
+    assert d.output_rate_hz == pytest.approx(10000.0, rel=0.01)

@@ -1,0 +1,87 @@
+"""adaptive_addon: band-pass and parameter adaptation on u_C, off the per-sample critical path.
+
+Consumes ``force_balance/control_output`` as it arrives and, at the end of
+every block, publishes the ``compensation`` (theta_hat and the sample it
+applies from, ``staleness_blocks`` later); the estimates go out at the
+output rate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+
+from mems_gyro_core.blocks import AdaptiveAddon, InputError, ProtocolError
+
+from .loop_node import LoopNode
+from .messages import LOOP_QOS, set_stamp, stamp_of
+from . import runner
+
+
+class AdaptiveAddonNode(LoopNode):
+    def __init__(self, **kwargs):
+        super().__init__('adaptive_addon', **kwargs)
+        if not self.cfg.addon.enabled:
+            from mems_gyro_core.params import ConfigError
+            raise ConfigError('addon.enabled is false: the adaptive_addon node has nothing to do '
+                              '(run the graph without it, or set addon.enabled: true)')
+        self.addon = AdaptiveAddon(self.design)
+        self._comp_pub = self.loop_publisher(Vector3Stamped, 'compensation', LOOP_QOS, 'force_balance')
+        self._rate_pub = self.output_publisher(Vector3Stamped, 'rate_estimate')
+        self._quad_pub = self.output_publisher(Vector3Stamped, 'quadrature_estimate')
+        self._ucs = deque()
+        self.create_subscription(WrenchStamped, 'force_balance/control_output', lambda m: self._ucs.append(m), LOOP_QOS)
+        self._comp = Vector3Stamped()
+        self._est_r = Vector3Stamped()
+        self._est_q = Vector3Stamped()
+        for m in (self._comp, self._est_r, self._est_q):
+            m.header.frame_id = self._frame
+        self._check_every = self.cfg.clock_period_samples
+
+    def process(self) -> None:
+        if not self.gate_open():
+            self.waiting_for = 'a force_balance subscriber on compensation'
+            return
+        tb = self.timebase
+        a = self.addon
+        while self._ucs:
+            m = self._ucs.popleft()
+            ts = stamp_of(m)
+            k = tb.index_from_ns(ts)
+            if k != a.k:
+                return self.first_message_check('force_balance/control_output', k, a.k)
+            u = m.wrench.force.y
+            if not math.isfinite(u):
+                self.reject('force_balance/control_output', f'non-finite u_C {u} at sample {k}')
+                continue
+            comp = a.step(k, u)
+            if comp is not None and comp.applies_from < self.n_samples:
+                c = self._comp
+                set_stamp(c.header, tb.stamp_ns(comp.applies_from))
+                c.vector.x = comp.rate_rad_s
+                c.vector.y = comp.quadrature_rad_s
+                self._comp_pub.publish(c)
+            est = a.estimate
+            if est is not None:
+                for msg, pub, v in ((self._est_r, self._rate_pub, est[0]), (self._est_q, self._quad_pub, est[1])):
+                    msg.header.stamp = m.header.stamp
+                    msg.vector.z = v
+                    pub.publish(msg)
+            self.progressed()
+            if a.k % self._check_every == 0 and not (
+                    self.check_single_publisher('force_balance/control_output', 'force_balance')
+                    and self.check_single_publisher('compensation', 'adaptive_addon')):
+                return
+            if a.k >= self.n_samples:
+                return self.finish()
+        self.waiting_for = f'force_balance/control_output of sample {a.k}'
+
+
+def main(args=None) -> int:
+    return runner.run(lambda: [AdaptiveAddonNode()], args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

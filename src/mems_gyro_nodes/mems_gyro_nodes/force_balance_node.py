@@ -1,0 +1,104 @@
+"""force_balance: the inner loop C(z), the compensation u = u_C - f_hat, the conventional readout.
+
+For each ``proof_mass/position`` sample it publishes the force to hold
+(``sense/control_force``) and u_C (``force_balance/control_output``); the
+add-on's ``compensation`` messages set theta_hat from the sample they name.
+It waits for a compensation only when one is due and late, never guesses.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
+
+from mems_gyro_core.blocks import Compensation, ForceBalanceController, InputError, ProtocolError
+
+from .loop_node import LoopNode
+from .messages import LOOP_QOS, set_stamp, stamp_of
+from . import runner
+
+
+class ForceBalanceNode(LoopNode):
+    def __init__(self, **kwargs):
+        super().__init__('force_balance', **kwargs)
+        self.ctrl = ForceBalanceController(self.design)
+        addon = self.cfg.addon.enabled
+        self._force_pub = self.loop_publisher(WrenchStamped, 'sense/control_force', LOOP_QOS, 'plant')
+        self._uc_pub = self.loop_publisher(WrenchStamped, 'force_balance/control_output', LOOP_QOS,
+                                           'adaptive_addon' if addon else None)
+        self._rate_pub = self.output_publisher(Vector3Stamped, 'conventional/rate_estimate')
+        self._quad_pub = self.output_publisher(Vector3Stamped, 'conventional/quadrature_estimate')
+        self._positions = deque()
+        self.create_subscription(PointStamped, 'proof_mass/position', lambda m: self._positions.append(m), LOOP_QOS)
+        if addon:
+            self.create_subscription(Vector3Stamped, 'compensation', self._on_compensation, LOOP_QOS)
+        self._check_every = self.cfg.clock_period_samples
+        self._force = WrenchStamped()
+        self._uc = WrenchStamped()
+        self._est_r = Vector3Stamped()
+        self._est_q = Vector3Stamped()
+        for m in (self._force, self._uc, self._est_r, self._est_q):
+            m.header.frame_id = self._frame
+
+    def _on_compensation(self, msg: Vector3Stamped) -> None:
+        k = self.timebase.index_from_ns(stamp_of(msg))
+        try:
+            self.ctrl.offer_compensation(Compensation(k, msg.vector.x, msg.vector.y))
+        except InputError as exc:
+            self.reject('compensation', str(exc))
+        except ProtocolError as exc:
+            self.fail(f'compensation: {exc}')
+
+    def process(self) -> None:
+        if not self.gate_open():
+            self.waiting_for = 'plant and adaptive_addon subscribers'
+            return
+        tb = self.timebase
+        ctrl = self.ctrl
+        while self._positions:
+            m = self._positions[0]
+            ts = stamp_of(m)
+            k = tb.index_from_ns(ts)
+            if k != ctrl.k:
+                return self.first_message_check('proof_mass/position', k, ctrl.k)
+            if ctrl.waiting_for_compensation(k):
+                self.waiting_for = f'the compensation due at sample {k} (adaptive_addon)'
+                return
+            self._positions.popleft()
+            y = m.point.y
+            if not math.isfinite(y):
+                self.reject('proof_mass/position', f'non-finite position {y} at sample {k}')
+                continue
+            force, uc = ctrl.step(k, y)
+            f = self._force
+            set_stamp(f.header, ts)
+            f.wrench.force.y = force
+            self._force_pub.publish(f)
+            u = self._uc
+            u.header.stamp = f.header.stamp
+            u.wrench.force.y = uc
+            self._uc_pub.publish(u)
+            conv = ctrl.conventional
+            if conv is not None:
+                for msg, pub, v in ((self._est_r, self._rate_pub, conv[0]), (self._est_q, self._quad_pub, conv[1])):
+                    msg.header.stamp = f.header.stamp
+                    msg.vector.z = v
+                    pub.publish(msg)
+            self.progressed()
+            if ctrl.k % self._check_every == 0 and not (
+                    self.check_single_publisher('proof_mass/position', 'plant')
+                    and (not self.cfg.addon.enabled or self.check_single_publisher('compensation', 'adaptive_addon'))):
+                return
+            if ctrl.k >= self.n_samples:
+                return self.finish()
+        self.waiting_for = f'proof_mass/position of sample {ctrl.k}'
+
+
+def main(args=None) -> int:
+    return runner.run(lambda: [ForceBalanceNode()], args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

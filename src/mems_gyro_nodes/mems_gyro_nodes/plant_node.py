@@ -1,0 +1,118 @@
+"""plant: the gyro's sense axis; owns simulated time.
+
+Publishes ``proof_mass/position`` for sample k, waits for the
+``sense/control_force`` computed from it, holds that force over the sample
+(the core's exact ZOH step) and moves to k + 1.  The rate is the last
+``rate_input`` sample stamped at or before t_k, used only once a later one
+has arrived (so it is known to hold); ``/clock`` every ``clock_period_samples``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+
+from mems_gyro_core.blocks import InputError, ProtocolError, RateHold, SensePlant
+from mems_gyro_core.progress import Progress
+
+from .loop_node import LoopNode
+from .messages import CLOCK_QOS, LOOP_QOS, set_stamp, stamp_of
+from . import runner
+
+
+class PlantNode(LoopNode):
+    SIM_TIME = False
+
+    def __init__(self, **kwargs):
+        super().__init__('plant', **kwargs)
+        self.plant = SensePlant(self.design)
+        self.hold = RateHold()
+        self._pos_pub = self.loop_publisher(PointStamped, 'proof_mass/position', LOOP_QOS, 'force_balance')
+        self._clock_pubs = []
+        if self.cfg.publish_clock:
+            self._clock_pubs.append(self.output_publisher(Clock, '/clock', CLOCK_QOS))
+        if self.resolve_topic_name('clock') != '/clock':
+            self._clock_pubs.append(self.output_publisher(Clock, 'clock', CLOCK_QOS))
+        self._forces = deque()
+        self._rates = deque()
+        self.create_subscription(WrenchStamped, 'sense/control_force', lambda m: self._forces.append(m), LOOP_QOS)
+        self.create_subscription(Vector3Stamped, 'rate_input', lambda m: self._rates.append(m), LOOP_QOS)
+        self._pos = PointStamped()
+        self._pos.header.frame_id = self._frame
+        self._clock = Clock()
+        self._awaiting_force = False
+        self._rate_k = 0.0
+        self._clock_every = self.cfg.clock_period_samples
+        self._progress = Progress(self.n_samples, self.timebase.sample_rate_hz, self.get_fully_qualified_name())
+
+    def _publish_clock(self, ns: int) -> None:
+        self._clock.clock.sec, self._clock.clock.nanosec = divmod(ns, 1_000_000_000)
+        for p in self._clock_pubs:
+            p.publish(self._clock)
+
+    def process(self) -> None:
+        tb = self.timebase
+        while self._rates:
+            m = self._rates.popleft()
+            try:
+                self.hold.push(stamp_of(m), m.vector.z)
+            except InputError as exc:
+                self.reject('rate_input', str(exc))
+            except ProtocolError as exc:
+                return self.fail(f'rate_input: {exc}')
+        if not self.gate_open():
+            self.waiting_for = 'a force_balance subscriber'
+            return
+        while True:
+            if self._awaiting_force:
+                if not self._forces:
+                    self.waiting_for = f'sense/control_force of sample {self.plant.k}'
+                    return
+                m = self._forces.popleft()
+                k = tb.index_from_ns(stamp_of(m))
+                if k != self.plant.k:
+                    return self.first_message_check('sense/control_force', k, self.plant.k)
+                f = m.wrench.force.y
+                if not math.isfinite(f):
+                    self.reject('sense/control_force', f'non-finite force {f} at sample {k}')
+                    continue
+                self.plant.advance(f, self._rate_k)
+                self._awaiting_force = False
+                self.progressed()
+                k1 = self.plant.k
+                if k1 % self._clock_every == 0 or k1 == self.n_samples:
+                    self._publish_clock(tb.stamp_ns(k1))
+                    if not (self.check_single_publisher('sense/control_force', 'force_balance')
+                            and self.check_single_publisher('rate_input', 'scenario')):
+                        return
+                self._progress.update(k1)
+                if k1 >= self.n_samples:
+                    if self._forces:
+                        return self.fail(f'{len(self._forces)} sense/control_force message(s) after the last sample')
+                    self._progress.close(k1)
+                    return self.finish()
+            ts = tb.stamp_ns(self.plant.k)
+            if not self.hold.ready(ts):
+                self.waiting_for = f'rate_input after t = {ts} ns (sample {self.plant.k})'
+                return
+            self._rate_k = self.hold.value_at(ts)
+            k, x, y = self.plant.measure()
+            if k == 0:
+                self._publish_clock(0)
+            p = self._pos
+            set_stamp(p.header, ts)
+            p.point.x = x
+            p.point.y = y
+            self._pos_pub.publish(p)
+            self._awaiting_force = True
+
+
+def main(args=None) -> int:
+    return runner.run(lambda: [PlantNode()], args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,97 @@
+"""Spin one or several loop nodes to the end of the run, and exit with a status.
+
+Used by every node executable and by the composed runner: an
+``EventsExecutor`` pumped with ``spin_once`` (its ``spin()`` busy-loops in
+this rclpy), each node's ``process`` after every event, the watchdog, and a
+clean shutdown.  Exit codes: 0 the run completed, 1 the graph failed,
+2 the configuration was refused, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from typing import Callable, List, Optional, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from mems_gyro_core.params import ConfigError
+
+EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def make_executor(context=None):
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+
+
+def spin_nodes(nodes: Sequence, executor, spin_timeout_s: float = 0.05) -> int:
+    """Pump until every node is done or one fails; returns an exit code."""
+    for n in nodes:
+        executor.add_node(n)
+    next_check = time.monotonic() + 0.5
+    while True:
+        executor.spin_once(timeout_sec=spin_timeout_s)
+        for n in nodes:
+            if not n.done and n.failure is None:
+                n.process()
+        if any(n.failure for n in nodes):
+            return EXIT_FAILED
+        if all(n.done for n in nodes):
+            for n in nodes:
+                n.flush()
+            return EXIT_OK
+        now = time.monotonic()
+        if now >= next_check:
+            next_check = now + 0.5
+            for n in nodes:
+                n.check_watchdog()
+
+
+def _pin_cpu() -> None:
+    """MEMS_GYRO_CPUS=0 (or 0,1) pins the process: strict lockstep gains nothing from a second core."""
+    spec = os.environ.get('MEMS_GYRO_CPUS')
+    if spec:
+        try:
+            os.sched_setaffinity(0, {int(c) for c in spec.split(',') if c.strip()})
+        except (ValueError, OSError) as exc:
+            print(f'MEMS_GYRO_CPUS={spec!r} ignored: {exc}', file=sys.stderr)
+
+
+def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None) -> int:
+    """Create the nodes (``build`` returns them), spin them, shut down; returns the exit code."""
+    _pin_cpu()
+    rclpy.init(args=args)
+    nodes = []
+    code = EXIT_FAILED
+    try:
+        try:
+            nodes.extend(build())
+        except ConfigError as exc:
+            print(f'[FATAL] parameter error: {exc}', file=sys.stderr)
+            return EXIT_CONFIG
+        executor = make_executor()
+        try:
+            code = spin_nodes(nodes, executor)
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+        for n in nodes:
+            if n.failure:
+                print(f'[FATAL] {n.get_name()}: {n.failure}', file=sys.stderr)
+        return code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return EXIT_INTERRUPTED
+    finally:
+        for n in nodes:
+            try:
+                n.destroy_node()
+            except Exception:  # pragma: no cover
+                pass
+        if rclpy.ok():
+            rclpy.shutdown()

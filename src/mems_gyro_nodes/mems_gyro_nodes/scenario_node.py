@@ -1,0 +1,67 @@
+"""scenario: the true angular rate, published ahead of the plant by a bounded lead.
+
+Samples j are stamped j / sample_rate_hz and published while their stamp is
+within ``lead_s`` of the plant's simulated time (its ``clock``), so the plant
+never waits long and never needs a rate that was not sent.
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import Vector3Stamped
+from rosgraph_msgs.msg import Clock
+
+from mems_gyro_core.scenario import ScenarioSampler
+
+from .loop_node import LoopNode
+from .messages import CLOCK_QOS, LOOP_QOS, set_stamp
+from . import runner
+
+
+class ScenarioNode(LoopNode):
+    SIM_TIME = False  # flow control reads the plant's clock topic directly
+
+    def __init__(self, **kwargs):
+        super().__init__('scenario', **kwargs)
+        self.sampler = ScenarioSampler(self.cfg)
+        self._pub = self.loop_publisher(Vector3Stamped, 'rate_input', LOOP_QOS, 'plant')
+        self.create_subscription(Clock, 'clock', self._on_clock, CLOCK_QOS)
+        self._clock_ns = 0
+        self._lead_ns = int(round(self.cfg.scenario.lead_s * 1e9))
+        last = max(self.n_samples - 1, 0)
+        self._j_end = self.sampler.samples_needed(self.timebase.stamp_ns(last))
+        self._j = 0
+        self._msg = Vector3Stamped()
+        self._msg.header.frame_id = self._frame
+
+    def _on_clock(self, msg: Clock) -> None:
+        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if ns > self._clock_ns:
+            self._clock_ns = ns
+            self.progressed()
+
+    def process(self) -> None:
+        if not self.gate_open():
+            self.waiting_for = 'a plant subscriber on rate_input'
+            return
+        limit = self._clock_ns + self._lead_ns
+        m = self._msg
+        while self._j < self._j_end:
+            ns, value = self.sampler.sample(self._j)
+            if ns > limit:
+                self.waiting_for = f'the plant clock to pass {ns - self._lead_ns} ns'
+                return
+            set_stamp(m.header, ns)
+            m.vector.z = value
+            self._pub.publish(m)
+            self._j += 1
+            self.progressed()
+        if self.check_single_publisher('rate_input', 'scenario'):
+            self.finish()
+
+
+def main(args=None) -> int:
+    return runner.run(lambda: [ScenarioNode()], args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,49 @@
+import glob
+import os
+
+from setuptools import find_packages, setup
+
+package_name = 'mems_gyro_nodes'
+
+# The repository's parameter files (config/*.yaml, config/scenarios/*.yaml)
+# are installed into share/mems_gyro_nodes/config/, so that an installed
+# workspace finds them with
+# ament_index_python.get_package_share_directory('mems_gyro_nodes').
+# Paths are relative to this file's folder (colcon runs setup.py from here).
+_HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _repo_files(pattern):
+    found = glob.glob(os.path.join(_HERE, '..', '..', pattern))
+    return sorted(os.path.relpath(p, _HERE) for p in found if os.path.isfile(p))
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages',
+            ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', _repo_files('config/*.yaml')),
+        ('share/' + package_name + '/config/scenarios',
+            _repo_files('config/scenarios/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='mems_gyro maintainers',
+    maintainer_email='mems-gyro@example.com',
+    description='rclpy nodes of the mems_gyro graph.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'scenario = mems_gyro_nodes.scenario_node:main',
+            'plant = mems_gyro_nodes.plant_node:main',
+            'force_balance = mems_gyro_nodes.force_balance_node:main',
+            'adaptive_addon = mems_gyro_nodes.adaptive_addon_node:main',
+            'gyro_composed = mems_gyro_nodes.composed:main',
+        ],
+    },
+)

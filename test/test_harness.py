@@ -1,0 +1,123 @@
+"""The launch-free harness itself, without the project's nodes: a tiny rclpy
+talker subprocess, heard by the in-process probe in its domain and not in
+another one."""
+
+import os
+import signal
+
+from std_msgs.msg import String
+
+import graph_harness
+
+TALKER = r'''
+import signal, sys, rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
+topic, text = sys.argv[1], sys.argv[2]
+# Own SIGINT handling: with rclpy's handler, rclpy.spin() can die with
+# RCLError ('context is not valid') instead of ExternalShutdownException when
+# the signal lands between two wait sets; a flag checked by the loop is clean.
+stop = []
+signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+node = rclpy.create_node('harness_talker')
+pub = node.create_publisher(String, topic, 10)
+count = [0]
+def tick():
+    count[0] += 1
+    pub.publish(String(data=f'{text} {count[0]}'))
+node.create_timer(0.05, tick)
+executor = SingleThreadedExecutor()
+executor.add_node(node)
+print('talker up', flush=True)
+while not stop:
+    executor.spin_once(timeout_sec=0.1)
+node.destroy_node()
+rclpy.shutdown()
+print(f'talker published {count[0]}', flush=True)
+'''
+
+
+def start_talker(graph, topic, text, env=None):
+    return graph.start_process(
+        graph_harness.python_command(TALKER) + [topic, text], env=env, name='talker')
+
+
+def test_env_and_domain(ros_domain, make_domain):
+    env = ros_domain.env
+    assert graph_harness.DOMAIN_ID_MIN <= ros_domain.domain_id <= graph_harness.DOMAIN_ID_MAX
+    assert env['ROS_DOMAIN_ID'] == str(ros_domain.domain_id)
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert env['RMW_IMPLEMENTATION'] == 'rmw_fastrtps_cpp'
+    assert os.environ['ROS_DOMAIN_ID'] == str(ros_domain.domain_id)
+    other = make_domain()
+    assert other.domain_id != ros_domain.domain_id
+    # the workspace is sourced: our packages are on AMENT_PREFIX_PATH
+    assert graph_harness.find_executable('mems_gyro_core', 'reproduce').name == 'reproduce'
+
+
+def test_talker_heard_in_its_domain(graph, probe, tmp_path):
+    talker = start_talker(graph, 'harness_chatter', 'hello')
+    got = probe.subscribe(String, 'harness_chatter')
+    assert probe.spin_until(lambda: len(got) >= 3, timeout=30), talker.output()
+    assert all(m.data.startswith('hello ') for m in got)
+    result = talker.stop(sig=signal.SIGINT)
+    assert result.returncode == 0, result.output
+    assert 'talker published' in result.stdout
+    assert talker.stdout_path.parent == tmp_path / 'processes'
+
+
+def test_shm_cleanup_after_sigkill(graph):
+    before = graph_harness.shm_snapshot()
+    talker = start_talker(graph, 'harness_shm', 'shm')
+    assert talker.wait_for_output('talker up', timeout=30), talker.output()
+    # the talker's own Fast DDS files, created during this test
+    owned = graph_harness.shm_files_of(talker.pid) - before
+    owned = {n for n in owned if n.startswith('fastdds_') or n.startswith('fastrtps_')}
+    assert owned, 'a Fast DDS participant maps files in /dev/shm'
+    talker.stop(sig=signal.SIGKILL)
+    assert talker.returncode == -signal.SIGKILL
+    assert owned & graph_harness.shm_snapshot(), 'SIGKILL leaves them behind'
+    removed = graph_harness.cleanup_shm(before)
+    # gone, unless another live process (a concurrent test run) uses one too
+    left = owned & graph_harness.shm_snapshot()
+    assert left <= graph_harness._shm_in_use() | {
+        n for n in left if (graph_harness.SHM_DIR / f'{n}_el').exists()}, removed
+    assert owned - left <= set(removed)
+
+
+def test_other_domain_does_not_hear(graph, probe, make_domain, make_probe):
+    other = make_domain()
+    assert other.domain_id != probe.domain_id
+    deaf = make_probe(other.domain_id, name='deaf_probe')
+    heard_here = probe.subscribe(String, 'harness_isolated')
+    heard_there = deaf.subscribe(String, 'harness_isolated')
+    talker = start_talker(graph, 'harness_isolated', 'isolated')
+
+    def pump_both():
+        deaf.spin_once(0.01)
+        return len(heard_here) >= 5
+
+    assert probe.spin_until(pump_both, timeout=30), talker.output()
+    deaf.spin_for(1.0)
+    assert heard_there == []
+    assert deaf.node.count_publishers('/harness_isolated') == 0
+    assert talker.is_running()
+
+
+def test_find_executable_errors(ros_domain):
+    import pytest
+    with pytest.raises(FileNotFoundError, match='no executable'):
+        graph_harness.find_executable('mems_gyro_nodes', 'no_such_node', ros_domain.env)
+    with pytest.raises(FileNotFoundError, match='not found'):
+        graph_harness.find_executable('no_such_package', 'x', ros_domain.env)
+
+
+def test_wait_returns_exit_code_and_output(graph):
+    proc = graph.start_process(
+        graph_harness.python_command('import sys; print("out"); print("err", file=sys.stderr); '
+                                     'sys.exit(3)'), name='exit3')
+    result = proc.wait(timeout=30)
+    assert result.returncode == 3
+    assert result.stdout == 'out\n' and result.stderr == 'err\n'
