@@ -52,6 +52,7 @@
     loop_timeout_s: 10.0
     wait_for_observers: 0
     frame_id: gyro
+    cpu: -1
     scenario:
       components: [step]
       sample_rate_hz: 100000.0

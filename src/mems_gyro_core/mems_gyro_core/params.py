@@ -129,6 +129,8 @@ SCHEMA: Tuple[ParamSpec, ...] = (
        'before sample 0, wait until this many observers (recorders, probes) subscribe to every topic '
        'the node publishes, besides its loop peer', 0, 1000),
     _s('frame_id', 'gyro', 'frame_id of every stamped message (the gyro frame; z is the sensed axis)'),
+    _i('cpu', -1, "pin the node's process to this CPU core, -1: no pinning (strict lockstep runs fastest with "
+       'plant and force_balance on one core, the add-on on another)', -1, 1023),
     # ---- scenario ---------------------------------------------------------------
     ParamSpec('scenario.components', 'string_array', ['step'],
               'sum of rate profiles: any of ' + ', '.join(SCENARIO_COMPONENTS)),
@@ -255,6 +257,7 @@ class GyroConfig:
     loop_timeout_s: float
     wait_for_observers: int
     frame_id: str
+    cpu: int
     source: str = ''
     flat: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
@@ -431,6 +434,7 @@ def config_from_flat(flat: Mapping[str, Any], source: str = '') -> GyroConfig:
         loop_timeout_s=v['loop_timeout_s'],
         wait_for_observers=v['wait_for_observers'],
         frame_id=v['frame_id'],
+        cpu=v['cpu'],
         source=source,
         flat={k: flat[k] for k in flat if k in SCHEMA_BY_NAME},
     )

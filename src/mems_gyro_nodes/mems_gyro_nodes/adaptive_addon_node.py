@@ -16,7 +16,8 @@ from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from mems_gyro_core.blocks import AdaptiveAddon, InputError, ProtocolError
 
 from .loop_node import LoopNode
-from .messages import LOOP_QOS, set_stamp, stamp_of
+from .messages import LOOP_QOS
+from .wire import VECTOR_DOUBLES, WRENCH_DOUBLES, StampedCodec
 from . import runner
 
 
@@ -32,12 +33,10 @@ class AdaptiveAddonNode(LoopNode):
         self._rate_pub = self.output_publisher(Vector3Stamped, 'rate_estimate')
         self._quad_pub = self.output_publisher(Vector3Stamped, 'quadrature_estimate')
         self._ucs = deque()
-        self.create_subscription(WrenchStamped, 'force_balance/control_output', lambda m: self._ucs.append(m), LOOP_QOS)
-        self._comp = Vector3Stamped()
-        self._est_r = Vector3Stamped()
-        self._est_q = Vector3Stamped()
-        for m in (self._comp, self._est_r, self._est_q):
-            m.header.frame_id = self._frame
+        self.create_subscription(WrenchStamped, 'force_balance/control_output', lambda m: self._ucs.append(m),
+                                 LOOP_QOS, raw=True)
+        self._wrench = StampedCodec(self._frame, WRENCH_DOUBLES)
+        self._vector = StampedCodec(self._frame, VECTOR_DOUBLES)
         self._check_every = self.cfg.clock_period_samples
 
     def process(self) -> None:
@@ -46,29 +45,24 @@ class AdaptiveAddonNode(LoopNode):
             return
         tb = self.timebase
         a = self.addon
+        vector = self._vector.pack
         while self._ucs:
-            m = self._ucs.popleft()
-            ts = stamp_of(m)
+            ts, v = self._wrench.unpack(self._ucs.popleft())
             k = tb.index_from_ns(ts)
             if k != a.k:
                 return self.first_message_check('force_balance/control_output', k, a.k)
-            u = m.wrench.force.y
+            u = v[1]
             if not math.isfinite(u):
                 self.reject('force_balance/control_output', f'non-finite u_C {u} at sample {k}')
                 continue
             comp = a.step(k, u)
             if comp is not None and comp.applies_from < self.n_samples:
-                c = self._comp
-                set_stamp(c.header, tb.stamp_ns(comp.applies_from))
-                c.vector.x = comp.rate_rad_s
-                c.vector.y = comp.quadrature_rad_s
-                self._comp_pub.publish(c)
+                self._comp_pub.publish(vector(tb.stamp_ns(comp.applies_from), comp.rate_rad_s,
+                                              comp.quadrature_rad_s, 0.0))
             est = a.estimate
             if est is not None:
-                for msg, pub, v in ((self._est_r, self._rate_pub, est[0]), (self._est_q, self._quad_pub, est[1])):
-                    msg.header.stamp = m.header.stamp
-                    msg.vector.z = v
-                    pub.publish(msg)
+                self._rate_pub.publish(vector(ts, 0.0, 0.0, est[0]))
+                self._quad_pub.publish(vector(ts, 0.0, 0.0, est[1]))
             self.progressed()
             if a.k % self._check_every == 0 and not (
                     self.check_single_publisher('force_balance/control_output', 'force_balance')

@@ -16,7 +16,8 @@ from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 from mems_gyro_core.blocks import Compensation, ForceBalanceController, InputError, ProtocolError
 
 from .loop_node import LoopNode
-from .messages import LOOP_QOS, set_stamp, stamp_of
+from .messages import LOOP_QOS
+from .wire import POINT_DOUBLES, VECTOR_DOUBLES, WRENCH_DOUBLES, StampedCodec
 from . import runner
 
 
@@ -31,21 +32,20 @@ class ForceBalanceNode(LoopNode):
         self._rate_pub = self.output_publisher(Vector3Stamped, 'conventional/rate_estimate')
         self._quad_pub = self.output_publisher(Vector3Stamped, 'conventional/quadrature_estimate')
         self._positions = deque()
-        self.create_subscription(PointStamped, 'proof_mass/position', lambda m: self._positions.append(m), LOOP_QOS)
+        self.create_subscription(PointStamped, 'proof_mass/position', lambda m: self._positions.append(m), LOOP_QOS,
+                                 raw=True)
         if addon:
-            self.create_subscription(Vector3Stamped, 'compensation', self._on_compensation, LOOP_QOS)
+            self.create_subscription(Vector3Stamped, 'compensation', self._on_compensation, LOOP_QOS, raw=True)
         self._check_every = self.cfg.clock_period_samples
-        self._force = WrenchStamped()
-        self._uc = WrenchStamped()
-        self._est_r = Vector3Stamped()
-        self._est_q = Vector3Stamped()
-        for m in (self._force, self._uc, self._est_r, self._est_q):
-            m.header.frame_id = self._frame
+        self._point = StampedCodec(self._frame, POINT_DOUBLES)
+        self._wrench = StampedCodec(self._frame, WRENCH_DOUBLES)
+        self._vector = StampedCodec(self._frame, VECTOR_DOUBLES)
 
-    def _on_compensation(self, msg: Vector3Stamped) -> None:
-        k = self.timebase.index_from_ns(stamp_of(msg))
+    def _on_compensation(self, data: bytes) -> None:
+        ts, v = self._vector.unpack(data)
+        k = self.timebase.index_from_ns(ts)
         try:
-            self.ctrl.offer_compensation(Compensation(k, msg.vector.x, msg.vector.y))
+            self.ctrl.offer_compensation(Compensation(k, v[0], v[1]))
         except InputError as exc:
             self.reject('compensation', str(exc))
         except ProtocolError as exc:
@@ -57,9 +57,9 @@ class ForceBalanceNode(LoopNode):
             return
         tb = self.timebase
         ctrl = self.ctrl
+        wrench = self._wrench.pack
         while self._positions:
-            m = self._positions[0]
-            ts = stamp_of(m)
+            ts, v = self._point.unpack(self._positions[0])
             k = tb.index_from_ns(ts)
             if k != ctrl.k:
                 return self.first_message_check('proof_mass/position', k, ctrl.k)
@@ -67,25 +67,17 @@ class ForceBalanceNode(LoopNode):
                 self.waiting_for = f'the compensation due at sample {k} (adaptive_addon)'
                 return
             self._positions.popleft()
-            y = m.point.y
+            y = v[1]
             if not math.isfinite(y):
                 self.reject('proof_mass/position', f'non-finite position {y} at sample {k}')
                 continue
             force, uc = ctrl.step(k, y)
-            f = self._force
-            set_stamp(f.header, ts)
-            f.wrench.force.y = force
-            self._force_pub.publish(f)
-            u = self._uc
-            u.header.stamp = f.header.stamp
-            u.wrench.force.y = uc
-            self._uc_pub.publish(u)
+            self._force_pub.publish(wrench(ts, 0.0, force, 0.0, 0.0, 0.0, 0.0))
+            self._uc_pub.publish(wrench(ts, 0.0, uc, 0.0, 0.0, 0.0, 0.0))
             conv = ctrl.conventional
             if conv is not None:
-                for msg, pub, v in ((self._est_r, self._rate_pub, conv[0]), (self._est_q, self._quad_pub, conv[1])):
-                    msg.header.stamp = f.header.stamp
-                    msg.vector.z = v
-                    pub.publish(msg)
+                self._rate_pub.publish(self._vector.pack(ts, 0.0, 0.0, conv[0]))
+                self._quad_pub.publish(self._vector.pack(ts, 0.0, 0.0, conv[1]))
             self.progressed()
             if ctrl.k % self._check_every == 0 and not (
                     self.check_single_publisher('proof_mass/position', 'plant')

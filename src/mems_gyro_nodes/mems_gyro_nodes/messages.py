@@ -1,8 +1,9 @@
-"""Stamps and message fields of the graph's topics: the wire format in one place.
+"""The graph's topics: types, QoS and publishers (the README's topic table).
 
 Every loop message is stamped with the simulated time of its sample,
 computed from the index (``Timebase.stamp_ns``), so the index is recovered
-from any message by rounding; no custom interface is needed.
+from any message by rounding; no custom interface is needed.  The bytes
+themselves are packed in :mod:`mems_gyro_nodes.wire`.
 """
 
 from __future__ import annotations
@@ -37,11 +38,3 @@ TOPICS = {
     'conventional/quadrature_estimate': (Vector3Stamped, OUTPUT_QOS, 'force_balance'),
 }
 
-
-def set_stamp(header, ns: int) -> None:
-    header.stamp.sec, header.stamp.nanosec = divmod(ns, 1_000_000_000)
-
-
-def stamp_of(msg) -> int:
-    st = msg.header.stamp
-    return st.sec * 1_000_000_000 + st.nanosec

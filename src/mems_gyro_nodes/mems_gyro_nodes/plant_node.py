@@ -19,7 +19,8 @@ from mems_gyro_core.blocks import InputError, ProtocolError, RateHold, SensePlan
 from mems_gyro_core.progress import Progress
 
 from .loop_node import LoopNode
-from .messages import CLOCK_QOS, LOOP_QOS, set_stamp, stamp_of
+from .messages import CLOCK_QOS, LOOP_QOS
+from .wire import POINT_DOUBLES, VECTOR_DOUBLES, WRENCH_DOUBLES, StampedCodec, pack_clock
 from . import runner
 
 
@@ -38,27 +39,28 @@ class PlantNode(LoopNode):
             self._clock_pubs.append(self.output_publisher(Clock, 'clock', CLOCK_QOS))
         self._forces = deque()
         self._rates = deque()
-        self.create_subscription(WrenchStamped, 'sense/control_force', lambda m: self._forces.append(m), LOOP_QOS)
-        self.create_subscription(Vector3Stamped, 'rate_input', lambda m: self._rates.append(m), LOOP_QOS)
-        self._pos = PointStamped()
-        self._pos.header.frame_id = self._frame
-        self._clock = Clock()
+        self.create_subscription(WrenchStamped, 'sense/control_force', lambda m: self._forces.append(m), LOOP_QOS,
+                                 raw=True)
+        self.create_subscription(Vector3Stamped, 'rate_input', lambda m: self._rates.append(m), LOOP_QOS, raw=True)
+        self._pos = StampedCodec(self._frame, POINT_DOUBLES)
+        self._wrench = StampedCodec(self._frame, WRENCH_DOUBLES)
+        self._vector = StampedCodec(self._frame, VECTOR_DOUBLES)
         self._awaiting_force = False
         self._rate_k = 0.0
         self._clock_every = self.cfg.clock_period_samples
         self._progress = Progress(self.n_samples, self.timebase.sample_rate_hz, self.get_fully_qualified_name())
 
     def _publish_clock(self, ns: int) -> None:
-        self._clock.clock.sec, self._clock.clock.nanosec = divmod(ns, 1_000_000_000)
+        data = pack_clock(ns)
         for p in self._clock_pubs:
-            p.publish(self._clock)
+            p.publish(data)
 
     def process(self) -> None:
         tb = self.timebase
         while self._rates:
-            m = self._rates.popleft()
+            ts, v = self._vector.unpack(self._rates.popleft())
             try:
-                self.hold.push(stamp_of(m), m.vector.z)
+                self.hold.push(ts, v[2])
             except InputError as exc:
                 self.reject('rate_input', str(exc))
             except ProtocolError as exc:
@@ -71,11 +73,11 @@ class PlantNode(LoopNode):
                 if not self._forces:
                     self.waiting_for = f'sense/control_force of sample {self.plant.k}'
                     return
-                m = self._forces.popleft()
-                k = tb.index_from_ns(stamp_of(m))
+                ts, v = self._wrench.unpack(self._forces.popleft())
+                k = tb.index_from_ns(ts)
                 if k != self.plant.k:
                     return self.first_message_check('sense/control_force', k, self.plant.k)
-                f = m.wrench.force.y
+                f = v[1]
                 if not math.isfinite(f):
                     self.reject('sense/control_force', f'non-finite force {f} at sample {k}')
                     continue
@@ -102,11 +104,7 @@ class PlantNode(LoopNode):
             k, x, y = self.plant.measure()
             if k == 0:
                 self._publish_clock(0)
-            p = self._pos
-            set_stamp(p.header, ts)
-            p.point.x = x
-            p.point.y = y
-            self._pos_pub.publish(p)
+            self._pos_pub.publish(self._pos.pack(ts, x, y, 0.0))
             self._awaiting_force = True
 
 

@@ -54,19 +54,31 @@ def spin_nodes(nodes: Sequence, executor, spin_timeout_s: float = 0.05) -> int:
                 n.check_watchdog()
 
 
-def _pin_cpu() -> None:
-    """MEMS_GYRO_CPUS=0 (or 0,1) pins the process: strict lockstep gains nothing from a second core."""
+def pin_cpu(nodes: Sequence) -> None:
+    """Pin the process to the ``cpu`` parameter of its (first) node.
+
+    In strict lockstep the plant and force_balance never run at once, so a
+    second core only adds wake-up latency between them (design.md section 2);
+    ``MEMS_GYRO_CPUS=0`` (or ``0,1``) in the environment overrides it.
+    """
     spec = os.environ.get('MEMS_GYRO_CPUS')
+    cpus = None
     if spec:
         try:
-            os.sched_setaffinity(0, {int(c) for c in spec.split(',') if c.strip()})
-        except (ValueError, OSError) as exc:
-            print(f'MEMS_GYRO_CPUS={spec!r} ignored: {exc}', file=sys.stderr)
+            cpus = {int(c) for c in spec.split(',') if c.strip()}
+        except ValueError:
+            print(f'MEMS_GYRO_CPUS={spec!r} ignored: expected core numbers like 0 or 0,1', file=sys.stderr)
+    elif nodes and nodes[0].cfg.cpu >= 0:
+        cpus = {nodes[0].cfg.cpu}
+    if cpus:
+        try:
+            os.sched_setaffinity(0, cpus)
+        except OSError as exc:
+            nodes[0].get_logger().warning(f'cannot pin to cores {sorted(cpus)}: {exc}')
 
 
 def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None) -> int:
     """Create the nodes (``build`` returns them), spin them, shut down; returns the exit code."""
-    _pin_cpu()
     rclpy.init(args=args)
     nodes = []
     code = EXIT_FAILED
@@ -76,6 +88,7 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
         except ConfigError as exc:
             print(f'[FATAL] parameter error: {exc}', file=sys.stderr)
             return EXIT_CONFIG
+        pin_cpu(nodes)
         executor = make_executor()
         try:
             code = spin_nodes(nodes, executor)

@@ -13,7 +13,8 @@ from rosgraph_msgs.msg import Clock
 from mems_gyro_core.scenario import ScenarioSampler
 
 from .loop_node import LoopNode
-from .messages import CLOCK_QOS, LOOP_QOS, set_stamp
+from .messages import CLOCK_QOS, LOOP_QOS
+from .wire import VECTOR_DOUBLES, StampedCodec, unpack_clock
 from . import runner
 
 
@@ -24,17 +25,16 @@ class ScenarioNode(LoopNode):
         super().__init__('scenario', **kwargs)
         self.sampler = ScenarioSampler(self.cfg)
         self._pub = self.loop_publisher(Vector3Stamped, 'rate_input', LOOP_QOS, 'plant')
-        self.create_subscription(Clock, 'clock', self._on_clock, CLOCK_QOS)
+        self.create_subscription(Clock, 'clock', self._on_clock, CLOCK_QOS, raw=True)
         self._clock_ns = 0
         self._lead_ns = int(round(self.cfg.scenario.lead_s * 1e9))
         last = max(self.n_samples - 1, 0)
         self._j_end = self.sampler.samples_needed(self.timebase.stamp_ns(last))
         self._j = 0
-        self._msg = Vector3Stamped()
-        self._msg.header.frame_id = self._frame
+        self._vector = StampedCodec(self._frame, VECTOR_DOUBLES)
 
-    def _on_clock(self, msg: Clock) -> None:
-        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+    def _on_clock(self, data: bytes) -> None:
+        ns = unpack_clock(data)
         if ns > self._clock_ns:
             self._clock_ns = ns
             self.progressed()
@@ -44,15 +44,13 @@ class ScenarioNode(LoopNode):
             self.waiting_for = 'a plant subscriber on rate_input'
             return
         limit = self._clock_ns + self._lead_ns
-        m = self._msg
+        pack = self._vector.pack
         while self._j < self._j_end:
             ns, value = self.sampler.sample(self._j)
             if ns > limit:
                 self.waiting_for = f'the plant clock to pass {ns - self._lead_ns} ns'
                 return
-            set_stamp(m.header, ns)
-            m.vector.z = value
-            self._pub.publish(m)
+            self._pub.publish(pack(ns, 0.0, 0.0, value))
             self._j += 1
             self.progressed()
         if self.check_single_publisher('rate_input', 'scenario'):

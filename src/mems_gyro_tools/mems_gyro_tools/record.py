@@ -18,7 +18,15 @@ Subscriptions
     Every recorded topic is subscribed with ``raw=True``: the serialized CDR
     bytes are written as received, never deserialized. ``--topic NAME:TYPE``
     subscribes at once (reliable, volatile, KEEP_ALL), before any publisher
-    exists: start the recorder before the graph and nothing is missed.
+    exists. Across processes that is not enough by itself: DDS discovery of
+    a new participant takes from milliseconds to seconds (up to ~3 s
+    measured on a loaded 2-core machine), and a volatile publisher that
+    starts before it has matched the recorder loses those messages for it.
+    So start the recorder first and let the graph wait for its observers
+    (the nodes' ``wait_for_observers`` parameter: the recorder's
+    subscriptions count), or embed :class:`BagRecorder` in the process that
+    runs the graph (one rclpy context is one DDS participant: its
+    subscriptions match its own publishers without network discovery).
     ``TOPIC`` (a name without a type) and ``-a`` are resolved by discovery,
     re-polled every ``--discovery-period`` seconds so topics appearing later
     are picked up; a discovered topic is subscribed with a QoS matching its
@@ -71,7 +79,7 @@ import re
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from . import bag_io
 from .bag_io import CLOCK_TYPE, StampExtractor, normalize_type
@@ -89,7 +97,6 @@ class TopicState:
     subscription: object = None
     connection: object = None
     count: int = 0
-    warned: set = field(default_factory=set)
 
 
 class BagRecorder:
@@ -106,8 +113,12 @@ class BagRecorder:
     node is in no other executor). :meth:`discover` subscribes topics found
     in the graph that match the selection given by ``select_all``,
     ``select_names``, ``namespace``, ``exclude`` and ``include_hidden``.
-    :meth:`close` drains nothing (see :meth:`drain`), closes the bag and
-    returns ``{topic: count}``.
+    :meth:`close` closes the bag (metadata.yaml written, held messages of
+    timestamp rule 3 written with their receive wall time) and returns
+    ``{topic: count}``; it does not spin: to write what DDS has already
+    delivered first, call ``drain(lambda t: executor.spin_once(timeout_sec=t))``.
+    A bag connection is added at a topic's first message (its publishers'
+    QoS are then known and stored as offered_qos_profiles), or at close.
     """
 
     def __init__(self, node, out_dir, topics: dict | None = None, *,
@@ -152,11 +163,16 @@ class BagRecorder:
             self._clock_sub = node.create_subscription(
                 Clock, clock_topic, self._on_clock_tick,
                 make_qos(reliable=False, keep_all=False, depth=10), raw=True)
-        for name, spec in (topics or {}).items():
-            if isinstance(spec, (tuple, list)):
-                self.add_topic(name, spec[0], spec[1])
-            else:
-                self.add_topic(name, spec)
+        try:
+            for name, spec in (topics or {}).items():
+                if isinstance(spec, (tuple, list)):
+                    self.add_topic(name, spec[0], spec[1])
+                else:
+                    self.add_topic(name, spec)
+        except Exception:
+            self._destroy_subscriptions()
+            self.writer.abort()
+            raise
 
     # ------------------------------------------------------------ topics --
     def add_topic(self, name: str, msgtype: str, qos=None) -> bool:
@@ -187,8 +203,6 @@ class BagRecorder:
         return True
 
     def _open_connection(self, st: TopicState) -> None:
-        from .graph_query import policy_name  # noqa: F401  (rclpy present)
-
         try:
             infos = self.node.get_publishers_info_by_topic(st.name)
         except Exception:  # noqa: BLE001 - graph query may fail at shutdown
@@ -352,6 +366,21 @@ class BagRecorder:
     def counts(self) -> dict[str, int]:
         return {name: st.count for name, st in self.topics.items()}
 
+    def _destroy_subscriptions(self) -> None:
+        subs = [st for st in self.topics.values() if st.subscription is not None]
+        for st in subs:
+            try:
+                self.node.destroy_subscription(st.subscription)
+            except Exception:  # noqa: BLE001 - node may be gone already
+                pass
+            st.subscription = None
+        if self._clock_sub is not None:
+            try:
+                self.node.destroy_subscription(self._clock_sub)
+            except Exception:  # noqa: BLE001
+                pass
+            self._clock_sub = None
+
     def close(self) -> dict[str, int]:
         """Stop recording, close the bag, return ``{topic: count}``."""
         with self._lock:
@@ -359,19 +388,7 @@ class BagRecorder:
                 return self.counts()
             self._closed = True
             self._release_held(None)   # no time ever came: receive wall time
-        for st in self.topics.values():
-            if st.subscription is not None:
-                try:
-                    self.node.destroy_subscription(st.subscription)
-                except Exception:  # noqa: BLE001 - node may be gone already
-                    pass
-                st.subscription = None
-        if self._clock_sub is not None:
-            try:
-                self.node.destroy_subscription(self._clock_sub)
-            except Exception:  # noqa: BLE001
-                pass
-            self._clock_sub = None
+        self._destroy_subscriptions()
         for st in self.topics.values():
             if st.connection is None:
                 self._open_connection(st)  # listed in the bag with count 0

@@ -116,6 +116,9 @@ def test_topic_discovered_late_and_stop_on_idle(tools):
 
 
 def test_in_process_recorder_api_and_timestamp_rule(tools):
+    """BagRecorder in this process; the timestamp rule of header-less messages:
+    latest /clock, else latest header stamp, else held until a time arrives,
+    else (bag closed first) the receive wall time."""
     import rclpy
     from rclpy.context import Context
     from rclpy.experimental import EventsExecutor
@@ -132,51 +135,74 @@ def test_in_process_recorder_api_and_timestamp_rule(tools):
     rclpy.init(context=ctx, domain_id=tools.domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     executor = None
+    n = 500
     try:
         node = rclpy.create_node('recorder_api', context=ctx)
         pnode = rclpy.create_node('publisher_api', context=ctx)
-        bag = tools.tmp / 'bag'
-        rec = BagRecorder(node, bag, topics={'/api/points': POINT,
-                                             '/api/text': 'std_msgs/String',
-                                             '/clock': 'rosgraph_msgs/msg/Clock'})
         executor = EventsExecutor(context=ctx)
         executor.add_node(node)
         executor.add_node(pnode)
 
-        def spin_until(pred, timeout=30.0, what=''):
+        def spin_until(pred, what, timeout=30.0):
             end = time.monotonic() + timeout
             while not pred():
-                assert time.monotonic() < end, f'timed out waiting for {what}: {rec.counts()}'
+                assert time.monotonic() < end, f'timed out waiting for {what}'
                 executor.spin_once(timeout_sec=0.02)
 
         qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
         p_pts = pnode.create_publisher(PointStamped, '/api/points', qos)
         p_txt = pnode.create_publisher(String, '/api/text', qos)
         p_clk = pnode.create_publisher(Clock, '/clock', qos)
-        spin_until(lambda: all(p.get_subscription_count() >= 1 for p in (p_pts, p_txt))
-                   and p_clk.get_subscription_count() >= 2, what='subscriptions')
 
+        def point(k):
+            msg = PointStamped()
+            msg.header.frame_id = 'gyro'
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns(k), 10**9)
+            msg.point.x, msg.point.y, msg.point.z = k * 1e-9, float(k), -0.5 * k
+            return msg
+
+        # W: no time ever arrives -> the held message gets its receive wall time
+        rec = BagRecorder(node, tools.tmp / 'bag_w', topics={'/api/text': 'std_msgs/msg/String'})
+        spin_until(lambda: p_txt.get_subscription_count() >= 1, 'text subscription')
         wall_before = time.time_ns()
-        p_txt.publish(String(data='before clock'))
-        spin_until(lambda: rec.counts()['/api/text'] == 1, what='first text')
+        p_txt.publish(String(data='no time'))
+        spin_until(lambda: rec.counts()['/api/text'] == 1, 'held text')
         wall_after = time.time_ns()
+        assert rec.close() == {'/api/text': 1}
+
+        # H: no /clock -> held until, then stamped with, the latest header stamp
+        rec = BagRecorder(node, tools.tmp / 'bag_h', topics={'/api/text': 'std_msgs/String',
+                                                             '/api/points': POINT})
+        spin_until(lambda: p_txt.get_subscription_count() >= 1
+                   and p_pts.get_subscription_count() >= 1, 'subscriptions')
+        p_txt.publish(String(data='before any time'))
+        spin_until(lambda: rec.counts()['/api/text'] == 1, 'first text')
+        p_pts.publish(point(3))
+        spin_until(lambda: rec.counts()['/api/points'] == 1, 'a point')
+        p_txt.publish(String(data='after a point'))
+        spin_until(lambda: rec.counts()['/api/text'] == 2, 'second text')
+        assert rec.close() == {'/api/text': 2, '/api/points': 1}
+
+        # C: /clock recorded; the API test proper (exact counts of a burst)
+        rec = Recorder(node, tools.tmp / 'bag_c', topics={'/api/points': POINT,
+                                                          '/api/text': 'std_msgs/String',
+                                                          '/clock': 'rosgraph_msgs/msg/Clock'})
+        spin_until(lambda: all(p.get_subscription_count() >= 1 for p in (p_pts, p_txt))
+                   and p_clk.get_subscription_count() >= 2, 'subscriptions')
+        p_txt.publish(String(data='before clock'))
+        spin_until(lambda: rec.counts()['/api/text'] == 1, 'first text')
         clk = Clock()
         clk.clock.sec, clk.clock.nanosec = 5, 250
         p_clk.publish(clk)
         spin_until(lambda: rec.counts()['/clock'] == 1 and rec.clock_ns == 5_000_000_250,
-                   what='clock')
+                   'clock')
         p_txt.publish(String(data='after clock'))
-        n = 500
-        msg = PointStamped()
-        msg.header.frame_id = 'gyro'
         for k in range(n):
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns(k), 10**9)
-            msg.point.x, msg.point.y, msg.point.z = k * 1e-9, float(k), -0.5 * k
-            p_pts.publish(msg)
+            p_pts.publish(point(k))
             if k % 50 == 0:
                 executor.spin_once(timeout_sec=0)
         spin_until(lambda: rec.counts()['/api/points'] == n and rec.counts()['/api/text'] == 2,
-                   what='all points')
+                   'all points')
         counts = rec.close()
         assert counts == {'/api/points': n, '/api/text': 2, '/clock': 1}
         assert rec.close() == counts           # idempotent
@@ -185,10 +211,14 @@ def test_in_process_recorder_api_and_timestamp_rule(tools):
             executor.shutdown()
         ctx.try_shutdown()
 
+    [(ts, _m)] = _rows(tools.tmp / 'bag_w', '/api/text')
+    assert wall_before <= ts <= wall_after
+    texts = {m.data: ts for ts, m in _rows(tools.tmp / 'bag_h', '/api/text')}
+    assert texts == {'before any time': stamp_ns(3), 'after a point': stamp_ns(3)}
+    bag = tools.tmp / 'bag_c'
     _check_points(_rows(bag, '/api/points'), n)
     texts = {m.data: ts for ts, m in _rows(bag, '/api/text')}
-    assert wall_before <= texts['before clock'] <= wall_after   # no /clock yet: wall time
-    assert texts['after clock'] == 5_000_000_250                  # latest /clock
+    assert texts == {'before clock': 5_000_000_250, 'after clock': 5_000_000_250}
     assert [ts for ts, _ in _rows(bag, '/clock')] == [5_000_000_250]
 
 

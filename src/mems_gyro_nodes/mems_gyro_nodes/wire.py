@@ -1,0 +1,73 @@
+"""CDR encoding of the loop's messages, without building message objects.
+
+A loop sample costs three messages; constructing and deserialising rclpy
+message objects (Header, Time, Vector3 ... each a Python class) is most of a
+sample's microseconds, while packing the same CDR bytes with one
+``struct`` call costs about one.  The nodes publish these bytes with
+``Publisher.publish(bytes)`` and subscribe with ``raw=True``; the bytes are
+exactly what rclpy's serializer produces (tests compare them), so ``ros2
+topic echo``, ``ros2 bag`` and any other subscriber see ordinary messages.
+
+Layout (XCDR1, the RMW's encoding): a 4-byte encapsulation header
+(``00 01 00 00``: CDR little endian), then ``std_msgs/Header`` (int32 sec,
+uint32 nanosec, string frame_id as uint32 length incl. NUL + bytes), padding
+to an 8-byte boundary of the payload, then the float64 fields.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Tuple
+
+_LE = b'\x00\x01\x00\x00'
+_BE = b'\x00\x00\x00\x00'
+_HEAD = struct.Struct('<iII')
+_HEAD_BE = struct.Struct('>iII')
+
+
+class StampedCodec:
+    """pack/unpack of a header + ``n_doubles`` float64 message for one frame_id."""
+
+    def __init__(self, frame_id: str, n_doubles: int):
+        raw = frame_id.encode('utf-8') + b'\x00'
+        off = 12 + len(raw)
+        pad = (-off) % 8
+        self.n = n_doubles
+        self._pack = struct.Struct(f'<4siII{len(raw)}s{pad}x{n_doubles}d').pack
+        self._frame = raw
+        self._nd = struct.Struct(f'<{n_doubles}d')
+        self._nd_be = struct.Struct(f'>{n_doubles}d')
+
+    def pack(self, stamp_ns: int, *values: float) -> bytes:
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        return self._pack(_LE, sec, nsec, len(self._frame), self._frame, *values)
+
+    def unpack(self, data: bytes) -> Tuple[int, Tuple[float, ...]]:
+        """(stamp ns, doubles) of a message of this type, whatever its frame_id."""
+        big = data[1] == 0
+        sec, nsec, n = (_HEAD_BE if big else _HEAD).unpack_from(data, 4)
+        off = 16 + n
+        off += (-(off - 4)) % 8
+        vals = (self._nd_be if big else self._nd).unpack_from(data, off)
+        return sec * 1_000_000_000 + nsec, vals
+
+
+_CLOCK = struct.Struct('<4siI')
+_TIME = struct.Struct('<iI')
+_TIME_BE = struct.Struct('>iI')
+
+
+def pack_clock(ns: int) -> bytes:
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return _CLOCK.pack(_LE, sec, nsec)
+
+
+def unpack_clock(data: bytes) -> int:
+    sec, nsec = (_TIME_BE if data[1] == 0 else _TIME).unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+# the loop's message shapes
+POINT_DOUBLES = 3    # geometry_msgs/PointStamped: point x y z
+WRENCH_DOUBLES = 6   # geometry_msgs/WrenchStamped: force x y z, torque x y z
+VECTOR_DOUBLES = 3   # geometry_msgs/Vector3Stamped: vector x y z

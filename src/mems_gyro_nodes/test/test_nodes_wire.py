@@ -1,0 +1,51 @@
+"""The hand-packed CDR bytes are exactly rclpy's, both ways."""
+
+import random
+
+import pytest
+from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+
+from mems_gyro_nodes.wire import (POINT_DOUBLES, VECTOR_DOUBLES, WRENCH_DOUBLES, StampedCodec, pack_clock,
+                                  unpack_clock)
+
+
+def _fill(msg, stamp_ns, frame, vals):
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.header.frame_id = frame
+    return msg
+
+
+@pytest.mark.parametrize('frame', ['', 'g', 'gy', 'gyr', 'gyro', 'gyro_frame', 'a/b/c/d/e/f/g'])
+def test_codecs_match_rclpy_serialization(frame):
+    rng = random.Random(hash(frame))
+    for _ in range(50):
+        ns = rng.randrange(0, 10 ** 13)
+        v = [rng.uniform(-1e3, 1e3) * 10 ** rng.randint(-20, 5) for _ in range(6)]
+        p = _fill(PointStamped(), ns, frame, v)
+        p.point.x, p.point.y, p.point.z = v[:3]
+        w = _fill(WrenchStamped(), ns, frame, v)
+        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = v[:3]
+        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = v[3:]
+        q = _fill(Vector3Stamped(), ns, frame, v)
+        q.vector.x, q.vector.y, q.vector.z = v[:3]
+        for msg, n, vals in ((p, POINT_DOUBLES, v[:3]), (w, WRENCH_DOUBLES, v), (q, VECTOR_DOUBLES, v[:3])):
+            codec = StampedCodec(frame, n)
+            ref = serialize_message(msg)
+            mine = codec.pack(ns, *vals)
+            # the padding bytes are unspecified in CDR; everything else must match
+            assert len(mine) == len(ref)
+            back = deserialize_message(mine, type(msg))
+            assert serialize_message(back)[:16] == ref[:16]
+            assert back == msg
+            assert codec.unpack(ref) == (ns, tuple(vals))
+            # a codec for another frame reads it too
+            assert StampedCodec('x' * 7, n).unpack(ref) == (ns, tuple(vals))
+
+
+def test_clock_codec():
+    c = Clock()
+    c.clock.sec, c.clock.nanosec = 12, 345
+    assert pack_clock(12_000_000_345) == serialize_message(c)
+    assert unpack_clock(serialize_message(c)) == 12_000_000_345
