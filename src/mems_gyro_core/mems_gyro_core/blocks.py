@@ -10,13 +10,21 @@ Sample k covers [t_k, t_k+1): the plant's measurement of sample k is taken at
 t_k, the force computed from it is held over the sample (zero-order hold, no
 extra delay), and the add-on's compensation computed from u_C up to the end
 of block b is applied from sample (b + 1 + staleness) * block_samples.
+
+The per-sample arithmetic is elementwise ``+ - *`` only, so the same methods
+also run a Monte Carlo ensemble (:mod:`mems_gyro_core.ensemble`): there each
+per-member float is a numpy array of shape (M,), the finiteness checks go
+through ``self._finite`` (``math.isfinite`` here, an all-members check in an
+ensemble) and the noise comes from an :class:`EnsembleNoiseSource`.  numpy
+does IEEE double ``+ - *`` elementwise exactly like Python floats, so each
+member equals a single run of its own configuration bit for bit.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Optional, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -58,6 +66,45 @@ class NoiseSource:
         return b[p], b[p + 1], b[p + 2]
 
 
+def all_finite(x) -> bool:
+    """``math.isfinite`` for a scalar or for every member of an ensemble array."""
+    return bool(np.isfinite(x).all())
+
+
+class EnsembleNoiseSource:
+    """M independent :class:`NoiseSource` streams stepped together: take3 gives three (M,) arrays.
+
+    Member i draws exactly what ``NoiseSource(seed_i)`` draws, in the same
+    chunks: each member's generator fills its own chunk of
+    3 * NOISE_CHUNK_SAMPLES normals (the same ``standard_normal`` call), and
+    the chunks are transposed so that sample p's draws are contiguous across
+    members.
+    """
+
+    __slots__ = ('_rngs', '_buf', '_pos', '_raw')
+
+    def __init__(self, sources: Sequence[NoiseSource]):
+        self._rngs = [s._rng for s in sources]
+        self._raw = np.empty((len(self._rngs), 3 * NOISE_CHUNK_SAMPLES))
+        self._buf = np.empty((0, 3, len(self._rngs)))
+        self._pos = 0
+
+    @classmethod
+    def from_seeds(cls, seeds: Sequence[int]) -> 'EnsembleNoiseSource':
+        return cls([NoiseSource(s) for s in seeds])
+
+    def take3(self):
+        if self._pos >= len(self._buf):
+            raw = self._raw
+            for i, rng in enumerate(self._rngs):
+                raw[i] = rng.standard_normal(3 * NOISE_CHUNK_SAMPLES)
+            self._buf = np.ascontiguousarray(raw.reshape(len(self._rngs), NOISE_CHUNK_SAMPLES, 3).transpose(1, 2, 0))
+            self._pos = 0
+        t = self._buf[self._pos]
+        self._pos += 1
+        return t[0], t[1], t[2]
+
+
 class SensePlant:
     """Sense axis of the gyro, drive held at X sin(w_x t), exact ZOH stepping."""
 
@@ -87,6 +134,7 @@ class SensePlant:
         self.v = 0.0
         self._w1 = self._w2 = 0.0
         self._measured = False
+        self._finite = math.isfinite
 
     def measure(self) -> Tuple[int, float, float]:
         """(k, drive x [m], measured sense y [m]) of the current sample."""
@@ -105,7 +153,7 @@ class SensePlant:
         """Hold ``force_n`` over sample k (rate held too) and move to k + 1."""
         if not self._measured:
             raise ProtocolError(f'plant sample {self.k} advanced before it was measured')
-        if not (math.isfinite(force_n) and math.isfinite(rate_rad_s)):
+        if not (self._finite(force_n) and self._finite(rate_rad_s)):
             raise InputError(f'non-finite input at sample {self.k}: force {force_n}, rate {rate_rad_s}')
         p = self.k % self._n
         u = force_n * self._inv_force
@@ -222,6 +270,7 @@ class ForceBalanceController:
         self._pending: List[Compensation] = []
         self.demodulator = ConventionalDemodulator(d)
         self.k = 0
+        self._finite = math.isfinite
 
     # -- compensation from the add-on -------------------------------------
     def offer_compensation(self, comp: Compensation) -> None:
@@ -230,7 +279,7 @@ class ForceBalanceController:
             kind = 'duplicate or stale' if comp.applies_from < expected else 'gap:'
             raise ProtocolError(f'compensation for sample {comp.applies_from} received, expected {expected} '
                                 f'({kind} message: is a second add-on running on this namespace?)')
-        if not (math.isfinite(comp.rate_rad_s) and math.isfinite(comp.quadrature_rad_s)):
+        if not (self._finite(comp.rate_rad_s) and self._finite(comp.quadrature_rad_s)):
             raise InputError(f'non-finite compensation for sample {comp.applies_from}')
         self._pending.append(comp)
 
@@ -243,7 +292,7 @@ class ForceBalanceController:
         if k != self.k:
             raise ProtocolError(f'controller got sample {k}, expected {self.k}'
                                 + (' (duplicate)' if k < self.k else ' (gap)'))
-        if not math.isfinite(y_meas_m):
+        if not self._finite(y_meas_m):
             raise InputError(f'non-finite position at sample {k}: {y_meas_m}')
         if self._addon:
             if k >= self._next_due:
@@ -287,6 +336,7 @@ class AdaptiveAddon:
         self.k = 0
         self.estimate: Optional[Tuple[float, float]] = None
         self.e_b = 0.0
+        self._finite = math.isfinite
 
     def step(self, k: int, u_c_n: float) -> Optional[Compensation]:
         """Process u_C of sample k; returns the block's compensation at a block end.
@@ -297,7 +347,7 @@ class AdaptiveAddon:
         if k != self.k:
             raise ProtocolError(f'add-on got u_C of sample {k}, expected {self.k}'
                                 + (' (duplicate)' if k < self.k else ' (gap)'))
-        if not math.isfinite(u_c_n):
+        if not self._finite(u_c_n):
             raise InputError(f'non-finite u_C at sample {k}: {u_c_n}')
         p = k % self._n
         eb = self._bpf.step(u_c_n * self._inv_force)

@@ -221,8 +221,7 @@ def plant_model_of(cfg: GyroConfig, scales: Scales, mismatch: float) -> PlantMod
 def compensator_sections(cfg: GyroConfig, scales: Scales, h: float) -> List[Section]:
     c = cfg.controller
     if c.compensator == 'coefficients':
-        k = 1.0 / (scales.mass_kg * scales.omega0_rad_s ** 2)  # N/m -> nondim
-        return sos_from_tf([b * k for b in c.num_z], list(c.den_z))
+        return sos_from_tf([scales.stiffness_to_nd(b) for b in c.num_z], list(c.den_z))  # N/m -> nondim
     kd = scales.damping_to_nd(c.velocity_gain_n_s_per_m)
     wf = scales.frequency_to_nd(c.velocity_corner_hz)
     num, den, _ = signal.cont2discrete(([kd * wf, 0.0], [1.0, wf]), h, method=c.discretization)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from array import array
 from dataclasses import dataclass, field
-from typing import Dict, Optional
+from typing import Callable, Dict, Optional
 
 import numpy as np
 
@@ -59,19 +59,47 @@ def run(cfg_or_design, duration_s: Optional[float] = None, trace: bool = False,
     """
     d = cfg_or_design if isinstance(cfg_or_design, LoopDesign) else build_design(cfg_or_design)
     cfg: GyroConfig = d.cfg
-    tb = d.timebase
-    n = tb.samples_in(cfg.duration_s if duration_s is None else duration_s)
+    n = d.timebase.samples_in(cfg.duration_s if duration_s is None else duration_s)
     plant = SensePlant(d)
     ctrl = ForceBalanceController(d)
     addon = AdaptiveAddon(d) if cfg.addon.enabled else None
+    out, tr, wall = run_loop(d, n, plant, ctrl, addon, trace=trace, progress=progress, label=label,
+                             trace_every=trace_every)
+    streams = {name: Stream(np.frombuffer(a, dtype=np.int64).copy(), np.frombuffer(b, dtype=np.float64).copy())
+               for name, (a, b) in out.items() if len(a)}
+    traces = {}
+    if trace:
+        s = d.scales
+        traces = {name: np.frombuffer(a, dtype=np.float64).copy() for name, a in tr.items() if len(a)}
+        if 'rate_hat' in traces:
+            traces['rate_hat'] = traces['rate_hat'] * s.omega0_rad_s
+            traces['quad_hat'] = traces['quad_hat'] * (0.5 * s.omega0_rad_s)
+        traces['t_s'] = np.arange(0, n, trace_every) * d.timebase.period_s
+    return RunResult(d, n, wall, streams, traces)
+
+
+STREAM_NAMES = ('rate_estimate', 'quadrature_estimate', 'conventional/rate_estimate',
+                'conventional/quadrature_estimate', 'rate_input')
+
+
+def run_loop(d: LoopDesign, n: int, plant, ctrl, addon, trace: bool = False, progress: Optional[bool] = None,
+             label: str = 'reference engine', trace_every: int = 1,
+             new_stamps: Callable[[], list] = lambda: array('q'), new_values: Callable[[], list] = lambda: array('d')):
+    """The schedule of one run: samples 0..n-1 through the given step objects.
+
+    ``run`` passes one gyro's step objects and array('q')/array('d')
+    containers; :mod:`mems_gyro_core.ensemble` passes stacked ones (every
+    float an (M,) array) and lists.  Returns (streams as {name: (stamps,
+    values)}, traces, wall seconds of the loop).
+    """
+    cfg: GyroConfig = d.cfg
+    tb = d.timebase
     sampler = ScenarioSampler(cfg)
     hold = RateHold()
     true_out = OutputDecimator(d.output_decimation)
 
-    out = {name: (array('q'), array('d')) for name in
-           ('rate_estimate', 'quadrature_estimate', 'conventional/rate_estimate',
-            'conventional/quadrature_estimate', 'rate_input')}
-    tr = {name: array('d') for name in ('rate_hat', 'quad_hat', 'u_c', 'rate_true')} if trace else {}
+    out = {name: (new_stamps(), new_values()) for name in STREAM_NAMES}
+    tr = {name: new_values() for name in ('rate_hat', 'quad_hat', 'u_c', 'rate_true')} if trace else {}
     prog = Progress(n, tb.sample_rate_hz, label, enabled=progress)
     j = 0
     t0 = time.perf_counter()
@@ -119,14 +147,4 @@ def run(cfg_or_design, duration_s: Optional[float] = None, trace: bool = False,
         prog.update(k)
     wall = time.perf_counter() - t0
     prog.close(n)
-    streams = {name: Stream(np.frombuffer(a, dtype=np.int64).copy(), np.frombuffer(b, dtype=np.float64).copy())
-               for name, (a, b) in out.items() if len(a)}
-    traces = {}
-    if trace:
-        s = d.scales
-        traces = {name: np.frombuffer(a, dtype=np.float64).copy() for name, a in tr.items() if len(a)}
-        if 'rate_hat' in traces:
-            traces['rate_hat'] = traces['rate_hat'] * s.omega0_rad_s
-            traces['quad_hat'] = traces['quad_hat'] * (0.5 * s.omega0_rad_s)
-        traces['t_s'] = np.arange(0, n, trace_every) * tb.period_s
-    return RunResult(d, n, wall, streams, traces)
+    return out, tr, wall

@@ -45,7 +45,9 @@ class SOSFilter:
     __slots__ = ('sections', 'state')
 
     def __init__(self, sections: Sequence[Section]):
-        self.sections = [tuple(float(c) for c in s) for s in sections]
+        # a coefficient may also be a numpy array of shape (M,): an ensemble's
+        # per-member coefficients, stepped with the same arithmetic
+        self.sections = [tuple(c if isinstance(c, np.ndarray) else float(c) for c in s) for s in sections]
         self.state = [[0.0, 0.0] for _ in self.sections]
 
     def reset(self) -> None:
@@ -54,6 +56,7 @@ class SOSFilter:
             st[1] = 0.0
 
     def step(self, x: float) -> float:
+        # elementwise + - * only: the same code steps an ensemble's (M,) arrays
         for (b0, b1, b2, a1, a2), st in zip(self.sections, self.state):
             y = b0 * x + st[0]
             st[0] = b1 * x - a1 * y + st[1]

@@ -129,3 +129,36 @@ def test_output_streams_are_stamped_on_the_sample_grid(quiet_cfg):
     idx = [d.timebase.index_from_ns(int(x)) for x in s.stamps_ns]
     assert idx == list(range(d.output_decimation - 1, r.samples, d.output_decimation))
     assert d.output_rate_hz == pytest.approx(10000.0, rel=0.01)
+
+
+def test_compensator_given_as_coefficients_runs_the_same_loop(quiet_cfg):
+    """C(z) as SI coefficients (N/m) equal to R1's discretised velocity lead gives the same run."""
+    d = build_design(quiet_cfg)
+    (b0, b1, b2, a1, a2), = d.compensator
+    k = d.scales.mass_kg * d.scales.omega0_rad_s ** 2
+    cfg = quiet_cfg.with_values({'controller.compensator': 'coefficients',
+                                 'controller.num_z': [b0 * k, b1 * k], 'controller.den_z': [1.0, a1]})
+    a = engine.run(quiet_cfg, duration_s=0.004)
+    b = engine.run(cfg, duration_s=0.004)
+    for name in ('rate_estimate', 'conventional/rate_estimate'):
+        assert np.allclose(a.streams[name].values, b.streams[name].values, rtol=1e-9, atol=1e-12)
+
+
+def test_quadrature_drift_is_tracked(quiet_cfg):
+    """k_xy(t) = k_xy (1 + r t): the quadrature estimate follows the ramp with its lag 1/a_q."""
+    from mems_gyro_core import analysis
+    r = 2.0
+    cfg = quiet_cfg.with_values({'scenario.quadrature_drift_per_s': r,
+                                 'addon.initial_quadrature_rad_s': 0.5e-3 * 119193.19420109375})
+    res = engine.run(cfg, duration_s=0.03)
+    d = res.design
+    q = res.streams['quadrature_estimate']
+    q0 = d.scales.quadrature_to_rate_si(d.plant.omega_xy)
+    tau_q = 1.0 / (2 * math.pi * analysis.analyze(d).quadrature_bandwidth_hz)
+    t_end = q.t_s[-1]
+    expected = q0 * (1.0 + r * (t_end - tau_q))   # a ramp through a first-order loop lags by tau
+    assert q.values[-1] == pytest.approx(expected, rel=2e-3)
+    assert q.values[-1] > q0 * (1.0 + 0.5 * r * t_end)   # it really moved (by ~5 %)
+    # and the rate estimate stays unbiased by the drifting quadrature
+    rate = res.streams['rate_estimate']
+    assert abs(rate.values[-1] - cfg.scenario.step_rate_rad_s) < 0.01 * math.pi / 180

@@ -9,7 +9,6 @@ output rate.
 from __future__ import annotations
 
 import math
-from collections import deque
 
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 
@@ -32,9 +31,7 @@ class AdaptiveAddonNode(LoopNode):
         self._comp_pub = self.loop_publisher(Vector3Stamped, 'compensation', LOOP_QOS, 'force_balance')
         self._rate_pub = self.output_publisher(Vector3Stamped, 'rate_estimate')
         self._quad_pub = self.output_publisher(Vector3Stamped, 'quadrature_estimate')
-        self._ucs = deque()
-        self.create_subscription(WrenchStamped, 'force_balance/control_output', lambda m: self._ucs.append(m),
-                                 LOOP_QOS, raw=True)
+        self._ucs = self.queued_subscription(WrenchStamped, 'force_balance/control_output', LOOP_QOS)
         self._wrench = StampedCodec(self._frame, WRENCH_DOUBLES)
         self._vector = StampedCodec(self._frame, VECTOR_DOUBLES)
         self._check_every = self.cfg.clock_period_samples

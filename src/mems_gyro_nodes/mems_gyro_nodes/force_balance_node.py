@@ -9,7 +9,6 @@ It waits for a compensation only when one is due and late, never guesses.
 from __future__ import annotations
 
 import math
-from collections import deque
 
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 
@@ -31,9 +30,7 @@ class ForceBalanceNode(LoopNode):
                                            'adaptive_addon' if addon else None)
         self._rate_pub = self.output_publisher(Vector3Stamped, 'conventional/rate_estimate')
         self._quad_pub = self.output_publisher(Vector3Stamped, 'conventional/quadrature_estimate')
-        self._positions = deque()
-        self.create_subscription(PointStamped, 'proof_mass/position', lambda m: self._positions.append(m), LOOP_QOS,
-                                 raw=True)
+        self._positions = self.queued_subscription(PointStamped, 'proof_mass/position', LOOP_QOS)
         if addon:
             self.create_subscription(Vector3Stamped, 'compensation', self._on_compensation, LOOP_QOS, raw=True)
         self._check_every = self.cfg.clock_period_samples
@@ -50,6 +47,9 @@ class ForceBalanceNode(LoopNode):
             self.reject('compensation', str(exc))
         except ProtocolError as exc:
             self.fail(f'compensation: {exc}')
+        else:
+            if self._positions and not self.done and self.failure is None:
+                self.process()   # a sample may have been waiting for it
 
     def process(self) -> None:
         if not self.gate_open():

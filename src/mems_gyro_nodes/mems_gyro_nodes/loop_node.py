@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
+from collections import deque
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from rclpy.node import Node
@@ -66,6 +67,21 @@ class LoopNode(Node, ABC):
             self._outputs.append(pub)
         return pub
 
+    def queued_subscription(self, msg_type, topic: str, qos) -> deque:
+        """A raw (CDR bytes) subscription whose messages queue up and drive :meth:`process`.
+
+        Processing from the callback keeps a loop sample to one executor
+        event per message: the node reacts to what arrived, nothing polls.
+        """
+        q: deque = deque()
+
+        def on_message(data: bytes) -> None:
+            q.append(data)
+            if not self.done and self.failure is None:
+                self.process()
+        self.create_subscription(msg_type, topic, on_message, qos, raw=True)
+        return q
+
     def output_publisher(self, msg_type, topic: str, qos=OUTPUT_QOS):
         return self.loop_publisher(msg_type, topic, qos, None)
 
@@ -90,6 +106,11 @@ class LoopNode(Node, ABC):
         self.fail(f'{self.resolve_topic_name(topic)}: sample {k} while expecting {expected}: {what}')
 
     # -- run-time helpers ------------------------------------------------------
+    @property
+    def started(self) -> bool:
+        """The start gate opened (inside :meth:`process`): callbacks drive the node from here on."""
+        return self._gate_open
+
     def gate_open(self) -> bool:
         """True once every loop peer (and requested output subscriber) is matched."""
         if self._gate_open:

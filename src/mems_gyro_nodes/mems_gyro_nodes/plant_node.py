@@ -10,7 +10,6 @@ has arrived (so it is known to hold); ``/clock`` every ``clock_period_samples``.
 from __future__ import annotations
 
 import math
-from collections import deque
 
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
@@ -37,11 +36,8 @@ class PlantNode(LoopNode):
             self._clock_pubs.append(self.output_publisher(Clock, '/clock', CLOCK_QOS))
         if self.resolve_topic_name('clock') != '/clock':
             self._clock_pubs.append(self.output_publisher(Clock, 'clock', CLOCK_QOS))
-        self._forces = deque()
-        self._rates = deque()
-        self.create_subscription(WrenchStamped, 'sense/control_force', lambda m: self._forces.append(m), LOOP_QOS,
-                                 raw=True)
-        self.create_subscription(Vector3Stamped, 'rate_input', lambda m: self._rates.append(m), LOOP_QOS, raw=True)
+        self._forces = self.queued_subscription(WrenchStamped, 'sense/control_force', LOOP_QOS)
+        self._rates = self.queued_subscription(Vector3Stamped, 'rate_input', LOOP_QOS)
         self._pos = StampedCodec(self._frame, POINT_DOUBLES)
         self._wrench = StampedCodec(self._frame, WRENCH_DOUBLES)
         self._vector = StampedCodec(self._frame, VECTOR_DOUBLES)

@@ -36,11 +36,15 @@ def spin_nodes(nodes: Sequence, executor, spin_timeout_s: float = 0.05) -> int:
     for n in nodes:
         executor.add_node(n)
     next_check = time.monotonic() + 0.5
+    starting = list(nodes)
     while True:
         executor.spin_once(timeout_sec=spin_timeout_s)
-        for n in nodes:
-            if not n.done and n.failure is None:
-                n.process()
+        if starting:
+            # until its peers are matched a node polls; afterwards its callbacks drive it
+            for n in starting:
+                if not n.done and n.failure is None:
+                    n.process()
+            starting = [n for n in starting if not n.started]
         if any(n.failure for n in nodes):
             return EXIT_FAILED
         if all(n.done for n in nodes):

@@ -38,6 +38,8 @@ class ScenarioNode(LoopNode):
         if ns > self._clock_ns:
             self._clock_ns = ns
             self.progressed()
+            if not self.done and self.failure is None:
+                self.process()
 
     def process(self) -> None:
         if not self.gate_open():

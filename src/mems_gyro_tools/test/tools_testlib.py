@@ -7,7 +7,6 @@ A module with a unique name: several conftest.py exist in the workspace, so
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import os
 import subprocess
 import sys
@@ -21,7 +20,10 @@ HELPERS = HERE / 'helper_nodes'
 
 if str(REPO / 'test') not in sys.path:
     sys.path.insert(0, str(REPO / 'test'))
-if importlib.util.find_spec('mems_gyro_tools') is None:
+# The tests exercise this source tree, in-process and in the subprocesses
+# alike (ToolsCtx.env puts PKG_ROOT first on PYTHONPATH), also when an
+# installed copy of the package is on the path.
+if str(PKG_ROOT) not in sys.path:
     sys.path.insert(0, str(PKG_ROOT))
 
 import graph_harness  # noqa: E402

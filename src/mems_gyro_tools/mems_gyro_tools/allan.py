@@ -1,0 +1,379 @@
+"""Allan deviation of a rate signal: angle random walk and bias instability.
+
+No rclpy here: this works on arrays (from a bag, the reference engine, a
+CSV file).  The ADEV itself is ``allantools.oadev`` (overlapping Allan
+deviation of rate samples, ``data_type='freq'``); this module chooses the
+averaging times, reads the angle random walk (ARW) and the bias instability
+off the curve, and predicts the curve of the adaptive rate estimate from the
+noise model of ``mems_gyro_core``.
+
+Conventions (IEEE Std 952-1997, Annex C; also IEEE Std 1293)
+------------------------------------------------------------
+The Allan variance of a rate signal with *two-sided* power spectral density
+``S(f)`` [(rad/s)^2/Hz] is ::
+
+    sigma^2(tau) = 4 * integral_0^inf S(f) sin^4(pi f tau) / (pi f tau)^2 df
+
+For white rate noise ``S(f) = N^2`` this gives ``sigma(tau) = N / sqrt(tau)``
+(``integral_0^inf sin^4 x / x^2 dx = pi/4``): the ARW coefficient ``N`` is
+the value at ``tau = 1 s`` of the -1/2-slope line, in rad/s/sqrt(Hz)
+(= rad/sqrt(s)); ``N`` [deg/sqrt(h)] = 60 ``N`` [deg/s/sqrt(Hz)].  With
+the one-sided PSD ``S1 = 2 S`` (what a spectrum analyser shows),
+``N = sqrt(S1 / 2)``.  For samples at rate ``fs`` of white noise of
+standard deviation ``s`` (two-sided PSD ``s^2/fs`` over +/- fs/2),
+``N = s / sqrt(fs)``.  Bias instability: flicker rate noise
+``S(f) = B^2 / (2 pi f)`` gives the flat ADEV ``sqrt(2 ln 2 / pi) B =
+0.664 B``; ``B`` is read as the minimum of the ADEV curve divided by 0.664
+and reported in deg/h.
+
+How the white-noise (-1/2) region is chosen (:func:`fit_white_noise`)
+---------------------------------------------------------------------
+1. Reliable taus only: ``tau <= tau_max`` (default: a tenth of the record,
+   so at least 10 independent clusters and an ADEV error below ~20 %) and
+   ``tau >= tau_min`` (given by the caller: a filtered signal, such as the
+   estimate of a loop of bandwidth ``a``, follows its white line only for
+   ``tau`` well above its correlation time; :func:`rate_estimate_tau_min`).
+2. The local log-log slope at each tau is the least-squares slope over a
+   window of +/- 2 grid points (about half a decade at the default 8 points
+   per decade), which averages out the scatter of single points.
+3. The region is the first (shortest-tau) run of at least ``min_points``
+   consecutive reliable points whose local slope is within
+   ``slope_tol`` (0.2) of -1/2: away from quantization-like or blue noise
+   (-1), from the bias-instability floor (0) and from rate random walk
+   (+1/2).  Starting at short tau is what IEEE 952 does: the white noise
+   dominates there, and the estimate is most precise.
+4. On it, ``log N`` is the weighted mean of ``log(adev * sqrt(tau))``
+   (weights 1 / relative variance of each point): the line of slope -1/2
+   fitted by least squares in log-log, whose value at 1 s is ``N``.
+
+When no such region exists (e.g. the adaptive estimate of set R1 in a run
+shorter than ~30 s: its noise is blue, ADEV ~ 1/tau, see
+:func:`rate_noise_psd`), ``N`` is not reported; ``arw_upper_bound`` is
+``min(adev * sqrt(tau))`` over the reliable taus, a strict upper bound on
+``N`` because the Allan variances of independent noise terms add.
+
+The adaptive rate estimate (connection to the analytic resolution)
+------------------------------------------------------------------
+Averaged over a drive period (model_spec 3.7, eqs. 21-24, with the
+band-pass envelope kept), the estimate's fluctuation is the noise force
+``eta = xi + P^-1 n`` referred to the plant input, demodulated by the rate
+regressor ``-2 X w_x cos(w_x t)``, low-passed by the closed adaptation loop
+``H(s) = a p / (s^2 + p s + a p)`` (``p`` = half the band-pass width, the
+same H as the rate transfer of Fig. 6).  Demodulating by ``2 cos`` folds the
+two sidebands, so, nondimensionally (``w_x = 1``, intensities two-sided),
+the estimate's two-sided PSD at offset ``nu`` is ::
+
+    S_est(nu) = |H(j nu)|^2 [S_eta(1 + nu) + S_eta(1 - nu)] / (4 X^2),
+    S_eta(w)  = S_xi + |P^-1(j w)|^2 S_n
+
+and in SI, ``S(f) = w0 S_est(2 pi f / w0)`` [(rad/s)^2/Hz].  Its integral
+is the resolution: R1 gives 0.5637 deg/s against 0.5675 deg/s from the
+covariance method of the sampled loop (``analysis.resolution``).
+
+If the noise entering the loop were white (``S_eta`` flat), ``S_est`` would
+be ``S0 |H|^2`` with ``sigma^2 = S0 * integral |H(j 2 pi f)|^2 df``.  For
+``H = a p/(s^2 + p s + a p)`` = ``wn^2/(s^2 + 2 zeta wn s + wn^2)`` with
+``wn^2 = a p``, ``2 zeta wn = p``, the two-sided noise bandwidth is
+``wn / (4 zeta) = a p / (2 p) = a / 2`` [Hz, ``a`` in rad/s], independent
+of ``p`` and equal to that of the one-pole ``a/(s + a)``.  So
+``sigma^2 = S0 a / 2`` (one-sided: ``S1 a / 4``), and for ``tau >> 1/a``
+the ADEV follows the white line ``N / sqrt(tau)`` with ::
+
+    N = sqrt(S0) = sigma * sqrt(2 / a)        (a = 2 pi * bandwidth_hz)
+
+That is exact for white input (e.g. Brownian noise only): the ADEV is then
+within 6 % / 3 % / 2 % of the line at ``a tau`` = 10 / 20 / 30
+(:func:`rate_estimate_tau_min` takes 20/a).  In set R1 the position
+noise dominates, and ``|P^-1(j(1 + nu))|^2 ~ 4 nu^2`` makes it blue: sigma
+grows linearly with the bandwidth (model_spec 3.7), the ADEV falls as 1/tau
+(like IEEE 952's quantization term) from ~1/a to ~1 s, and the white floor
+``N0 = sqrt(S_est(0)) = sigma_flat / sqrt(2 * bandwidth_hz)``, with
+``sigma_flat`` the flat form of eq. 17 at the bandwidth, is about 40 times
+below ``sigma sqrt(2/a)``.  :func:`predict_rate_allan` returns the whole
+predicted ADEV curve, both ``N`` values and the white-input equivalent.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Dict, Optional, Sequence
+
+import numpy as np
+
+DEG_PER_RAD = 180.0 / math.pi
+#: ADEV floor of flicker rate noise / B (IEEE 952): sqrt(2 ln 2 / pi)
+FLICKER_FLOOR = math.sqrt(2.0 * math.log(2.0) / math.pi)   # 0.6643
+#: the figure IEEE 952 users quote and divide by
+BIAS_INSTABILITY_FACTOR = 0.664
+
+
+# ---------------------------------------------------------------------------
+# units
+# ---------------------------------------------------------------------------
+def arw_deg_per_rth(n_rad_s_per_rthz: float) -> float:
+    """N [rad/s/sqrt(Hz)] -> deg/sqrt(h) (1/sqrt(Hz) = sqrt(s) = sqrt(h)/60)."""
+    return n_rad_s_per_rthz * DEG_PER_RAD * 60.0
+
+
+def rate_deg_per_h(rate_rad_s: float) -> float:
+    return rate_rad_s * DEG_PER_RAD * 3600.0
+
+
+# ---------------------------------------------------------------------------
+# the curve
+# ---------------------------------------------------------------------------
+@dataclass
+class AllanCurve:
+    """Overlapping ADEV of rate samples (the samples' unit, e.g. rad/s)."""
+
+    taus: np.ndarray          # s
+    adev: np.ndarray          # same unit as the samples
+    rel_err: np.ndarray       # approximate 1-sigma relative error of each point
+    m: np.ndarray             # averaging factor (tau = m / fs)
+    fs: float
+    samples: int
+
+    @property
+    def duration_s(self) -> float:
+        return self.samples / self.fs
+
+
+def tau_grid(fs: float, samples: int, per_decade: int = 8, tau_min: Optional[float] = None,
+             tau_max: Optional[float] = None) -> np.ndarray:
+    """Log-spaced averaging times, whole multiples of 1/fs, from 1/fs to a third of the record."""
+    m_max = max(1, (samples - 1) // 3)
+    lo = 1.0 if tau_min is None else max(1.0, tau_min * fs)
+    hi = float(m_max) if tau_max is None else min(float(m_max), tau_max * fs)
+    if hi < lo:
+        return np.array([], dtype=float)
+    n = max(2, int(math.ceil(per_decade * math.log10(hi / lo))) + 1) if hi > lo else 1
+    m = np.unique(np.round(np.logspace(math.log10(lo), math.log10(hi), n)).astype(np.int64))
+    m = m[(m >= 1) & (m <= m_max)]
+    return m / fs
+
+
+def _edf_white(samples: int, m: np.ndarray) -> np.ndarray:
+    """Equivalent degrees of freedom of the overlapping AVAR, white rate noise (NIST SP 1065, 5.2.3)."""
+    n = float(samples)
+    m = m.astype(float)
+    return (3.0 * (n - 1.0) / (2.0 * m) - 2.0 * (n - 2.0) / n) * 4.0 * m * m / (4.0 * m * m + 5.0)
+
+
+def allan_deviation(x, fs: float, taus: Optional[Sequence[float]] = None,
+                    per_decade: int = 8) -> AllanCurve:
+    """Overlapping ADEV (allantools.oadev) of rate samples ``x`` taken at ``fs`` Hz.
+
+    ``rel_err`` is ``1/sqrt(2 edf)`` with the white-noise equivalent degrees
+    of freedom: a guide for weights and error bars, not a confidence interval
+    for every noise type.
+    """
+    import allantools
+
+    x = np.asarray(x, dtype=float)
+    if len(x) < 4:
+        raise ValueError(f'allan_deviation: need at least 4 samples, got {len(x)}')
+    grid = tau_grid(fs, len(x), per_decade) if taus is None else np.asarray(taus, dtype=float)
+    t, ad, _ade, _ns = allantools.oadev(x, rate=fs, data_type='freq', taus=grid)
+    t = np.asarray(t, dtype=float)
+    ad = np.asarray(ad, dtype=float)
+    m = np.round(t * fs).astype(np.int64)
+    keep = np.isfinite(ad) & (ad > 0)
+    t, ad, m = t[keep], ad[keep], m[keep]
+    edf = np.maximum(_edf_white(len(x), m), 1.0)
+    return AllanCurve(t, ad, 1.0 / np.sqrt(2.0 * edf), m, float(fs), len(x))
+
+
+def local_slopes(taus: np.ndarray, adev: np.ndarray, half_width: int = 2) -> np.ndarray:
+    """Least-squares log-log slope over +/- ``half_width`` neighbouring points."""
+    lt, la = np.log(taus), np.log(adev)
+    out = np.full(len(taus), np.nan)
+    for i in range(len(taus)):
+        lo, hi = max(0, i - half_width), min(len(taus), i + half_width + 1)
+        if hi - lo >= 2:
+            out[i] = np.polyfit(lt[lo:hi], la[lo:hi], 1)[0]
+    return out
+
+
+# ---------------------------------------------------------------------------
+# reading the curve
+# ---------------------------------------------------------------------------
+@dataclass
+class AllanSummary:
+    """What is read off an ADEV curve (SI rate unit of the samples, e.g. rad/s)."""
+
+    tau_min_s: float                 # the reliable range used
+    tau_max_s: float
+    arw: Optional[float]             # N [unit * sqrt(s)], None without a -1/2 region
+    arw_region_s: Optional[tuple]    # (tau_lo, tau_hi) of the fit
+    arw_points: int
+    arw_rel_err: Optional[float]     # approximate 1-sigma relative error of N
+    arw_upper_bound: Optional[float]  # min(adev sqrt(tau)) over the reliable range
+    bias_instability: Optional[float]  # min adev / 0.664 [unit]
+    bias_tau_s: Optional[float]
+    bias_is_upper_bound: bool        # the minimum sits at the end of the range (curve still falling)
+    note: str = ''
+    curve: AllanCurve = field(default=None, repr=False)
+
+    def as_dict(self, scale: float = 1.0) -> Dict:
+        """JSON-ready; ``scale`` converts the rate unit (e.g. DEG_PER_RAD)."""
+        d = {k: v for k, v in asdict(self).items() if k != 'curve'}
+        for k in ('arw', 'arw_upper_bound', 'bias_instability'):
+            if d[k] is not None:
+                d[k] = d[k] * scale
+        if d['arw_region_s'] is not None:
+            d['arw_region_s'] = list(d['arw_region_s'])
+        return d
+
+
+def fit_white_noise(curve: AllanCurve, tau_min: float = 0.0, tau_max: Optional[float] = None,
+                    slope_tol: float = 0.2, min_points: int = 3):
+    """(N, (tau_lo, tau_hi), points, rel_err) of the -1/2 line, or (None, None, 0, None).
+
+    The region rule is in the module docstring.
+    """
+    t, ad = curve.taus, curve.adev
+    if tau_max is None:
+        tau_max = curve.duration_s / 10.0
+    ok = (t >= tau_min * (1 - 1e-12)) & (t <= tau_max * (1 + 1e-12))
+    slopes = local_slopes(t, ad)
+    white = ok & (np.abs(slopes + 0.5) <= slope_tol)
+    i = 0
+    n = len(t)
+    while i < n:
+        if not white[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and white[j + 1]:
+            j += 1
+        if j - i + 1 >= min_points:
+            sel = slice(i, j + 1)
+            w = 1.0 / curve.rel_err[sel] ** 2
+            y = np.log(ad[sel] * np.sqrt(t[sel]))
+            logn = float(np.sum(w * y) / np.sum(w))
+            # the points are strongly correlated: quote the error of the best point,
+            # not the error of a mean of independent points
+            rel = float(np.min(curve.rel_err[sel]))
+            return math.exp(logn), (float(t[i]), float(t[j])), j - i + 1, rel
+        i = j + 1
+    return None, None, 0, None
+
+
+def summarize(curve: AllanCurve, tau_min: float = 0.0, tau_max: Optional[float] = None,
+              slope_tol: float = 0.2, min_points: int = 3) -> AllanSummary:
+    """ARW (with its region), its upper bound, and the bias instability of a curve."""
+    if tau_max is None:
+        tau_max = curve.duration_s / 10.0
+    t, ad = curve.taus, curve.adev
+    ok = (t >= tau_min * (1 - 1e-12)) & (t <= tau_max * (1 + 1e-12))
+    note = ''
+    if not ok.any():
+        return AllanSummary(tau_min, tau_max, None, None, 0, None, None, None, None, False,
+                            f'record too short: no tau in [{tau_min:.3g}, {tau_max:.3g}] s '
+                            f'(record {curve.duration_s:.3g} s; needs > {10 * tau_min:.3g} s)', curve)
+    n, region, pts, rel = fit_white_noise(curve, tau_min, tau_max, slope_tol, min_points)
+    upper = float(np.min(ad[ok] * np.sqrt(t[ok])))
+    i_min = int(np.argmin(np.where(ok, ad, np.inf)))
+    last_ok = int(np.nonzero(ok)[0][-1])
+    at_edge = i_min == last_ok
+    if n is None:
+        sl = local_slopes(t, ad)[ok]
+        note = (f'no -1/2 region in tau = {t[ok][0]:.3g}..{t[ok][-1]:.3g} s (local slopes '
+                f'{np.nanmin(sl):.2f}..{np.nanmax(sl):.2f}): ARW not measurable here, '
+                'arw_upper_bound = min(adev sqrt(tau)) bounds it')
+    return AllanSummary(
+        tau_min_s=float(t[ok][0]), tau_max_s=float(t[ok][-1]), arw=n, arw_region_s=region,
+        arw_points=pts, arw_rel_err=rel, arw_upper_bound=upper,
+        bias_instability=float(ad[i_min]) / BIAS_INSTABILITY_FACTOR, bias_tau_s=float(t[i_min]),
+        bias_is_upper_bound=bool(at_edge), note=note, curve=curve)
+
+
+def analyze_rate(x, fs: float, tau_min: float = 0.0, tau_max: Optional[float] = None,
+                 per_decade: int = 8, slope_tol: float = 0.2) -> AllanSummary:
+    """ADEV of rate samples and what it says: ``summary.curve`` holds taus, adev."""
+    curve = allan_deviation(x, fs, per_decade=per_decade)
+    return summarize(curve, tau_min=tau_min, tau_max=tau_max, slope_tol=slope_tol)
+
+
+# ---------------------------------------------------------------------------
+# predictions
+# ---------------------------------------------------------------------------
+def adev_from_psd(f_hz: np.ndarray, psd_two_sided: np.ndarray, taus: Sequence[float]) -> np.ndarray:
+    """ADEV from a two-sided PSD sampled on a (log-spaced, fine) grid ``f_hz`` (IEEE 952 integral).
+
+    Where ``pi f tau > 20 pi`` the oscillating ``sin^4`` is replaced by its
+    mean 3/8 (the grid could not resolve it; the error is below 1e-3).
+    """
+    f = np.asarray(f_hz, dtype=float)
+    s = np.asarray(psd_two_sided, dtype=float)
+    out = []
+    for tau in np.asarray(taus, dtype=float):
+        x = np.pi * f * tau
+        g = np.where(x < 20.0 * np.pi, np.sin(x) ** 4 / np.maximum(x, 1e-300) ** 2, 0.375 / np.maximum(x, 1e-300) ** 2)
+        out.append(math.sqrt(4.0 * np.trapezoid(s * g, f)))
+    return np.array(out)
+
+
+def rate_noise_psd(design, f_hz: np.ndarray) -> np.ndarray:
+    """Two-sided PSD [(rad/s)^2/Hz] of the adaptive rate estimate (module docstring)."""
+    from mems_gyro_core import analysis
+
+    d = design
+    w0 = d.scales.omega0_rad_s
+    X = d.plant.drive_amplitude
+    s_xi = d.plant.accel_noise_intensity
+    s_n = d.plant.position_noise_intensity
+    f = np.asarray(f_hz, dtype=float)
+    nu = 2.0 * np.pi * f / w0
+
+    def s_eta(w):
+        return s_xi + s_n / np.abs(np.array([d.plant.response(float(v)) for v in w])) ** 2
+
+    h = np.array([analysis.rate_response(d, float(v), 'two_pole') for v in f])
+    s_in = (s_eta(1.0 + nu) + s_eta(1.0 - nu)) / (4.0 * X * X)
+    return w0 * np.abs(h) ** 2 * s_in
+
+
+def rate_estimate_tau_min(design, factor: float = 20.0) -> float:
+    """Shortest tau [s] for reading the ARW off the adaptive estimate: ``factor / a``.
+
+    At ``a tau = 20`` the ADEV of white noise through the two-pole loop is
+    within 3 % of its white line (6 % at 10, 2 % at 30).
+    """
+    from mems_gyro_core import analysis
+
+    an = analysis.analyze(design)
+    return factor / (2.0 * math.pi * an.bandwidth_hz)
+
+
+@dataclass
+class RateAllanPrediction:
+    taus: np.ndarray
+    adev: np.ndarray                 # rad/s, predicted ADEV of the estimate
+    sigma_rad_s: float               # integral of the PSD (vs the covariance method)
+    arw_floor: float                 # N0 = sqrt(S(0)) [rad/s/sqrt(Hz)], the tau -> inf white line
+    arw_white_equivalent: Optional[float]  # sigma_cov sqrt(2/a): N if the loop's input noise were white
+    sigma_cov_rad_s: Optional[float]
+    bandwidth_hz: float
+    f_hz: np.ndarray = field(repr=False, default=None)
+    psd: np.ndarray = field(repr=False, default=None)
+
+
+def predict_rate_allan(design, taus: Sequence[float], sigma_cov_rad_s: Optional[float] = None,
+                       points: int = 3000) -> RateAllanPrediction:
+    """Predicted ADEV of the adaptive rate estimate at ``taus`` (from :func:`rate_noise_psd`)."""
+    from mems_gyro_core import analysis
+
+    an = analysis.analyze(design)
+    a = 2.0 * math.pi * an.bandwidth_hz
+    fmax = max(50.0 * an.envelope_pole_hz, 20.0 * an.bandwidth_hz)
+    fmin = min(1e-4, 0.01 / max(float(np.max(taus)) if len(taus) else 1.0, 1e-9))
+    f = np.logspace(math.log10(fmin), math.log10(fmax), points)
+    s = rate_noise_psd(design, f)
+    sigma = math.sqrt(2.0 * np.trapezoid(s, f) + s[0] * 2.0 * f[0])
+    return RateAllanPrediction(
+        taus=np.asarray(taus, dtype=float), adev=adev_from_psd(f, s, taus), sigma_rad_s=sigma,
+        arw_floor=math.sqrt(float(s[0])),
+        arw_white_equivalent=None if sigma_cov_rad_s is None else sigma_cov_rad_s * math.sqrt(2.0 / a),
+        sigma_cov_rad_s=sigma_cov_rad_s, bandwidth_hz=an.bandwidth_hz, f_hz=f, psd=s)
