@@ -216,6 +216,29 @@ def _kernel(k0, nk, N, D, block, stale, addon_on, noise_on, drift, period_s, m0,
         st[m, S_AAQ] = aaq
 
 
+@njit(cache=True, nogil=True)
+def _fill_normals_compiled(rng, out):  # pragma: no cover - compiled
+    for i in range(out.shape[0]):
+        out[i] = rng.standard_normal()
+
+
+def fill_normals(rng: np.random.Generator, out: np.ndarray) -> None:
+    """``rng.standard_normal(out=out)``: the same numbers from the same generator state.
+
+    numba's Generator.standard_normal is a port of numpy's ziggurat that draws
+    from the same bit generator, and costs about half as much per normal
+    here; ``test_fast_engine.test_compiled_normals_equal_numpy`` holds it to
+    numpy's stream.  ``MEMS_GYRO_NUMPY_NORMALS=1`` uses numpy's own.
+    """
+    if USE_COMPILED_NORMALS:
+        _fill_normals_compiled(rng, out)
+    else:
+        rng.standard_normal(out=out)
+
+
+USE_COMPILED_NORMALS = HAVE_NUMBA and os.environ.get('MEMS_GYRO_NUMPY_NORMALS', '') in ('', '0')
+
+
 @njit(cache=True, nogil=True, error_model='numpy')
 def _decimate(k0, values, D, dinv, acc, out):  # pragma: no cover - compiled
     """OutputDecimator.push over ``values`` (samples k0..): acc[0] carries the running sum."""
@@ -322,8 +345,8 @@ def stacked_arrays(designs: Sequence[LoopDesign]) -> Dict[str, np.ndarray]:
 # ---------------------------------------------------------------------------
 # the rate input, by chunks
 # ---------------------------------------------------------------------------
-def profile_values(sampler: ScenarioSampler, j0: int, j1: int) -> np.ndarray:
-    """``[sampler.sample(j)[1] for j in range(j0, j1)]``, vectorised where that is exact.
+def profile_values(sc, sampler: ScenarioSampler, j0: int, j1: int) -> np.ndarray:
+    """``[sampler.sample(j)[1] for j in range(j0, j1)]`` (``sc``: its ScenarioParams), vectorised where exact.
 
     constant, step and ramp are elementwise comparisons, ``-`` and ``*`` on
     t = j / f_r, which numpy computes exactly as Python does; their sum is
@@ -331,7 +354,6 @@ def profile_values(sampler: ScenarioSampler, j0: int, j1: int) -> np.ndarray:
     (sine, chirp, csv: libm or bisect) are evaluated by the scenario's own
     profile function, sample by sample.  ``test_fast_engine`` holds both equal.
     """
-    sc = sampler.scenario
     t = np.arange(j0, j1, dtype=np.float64) / sampler.rate_hz
     total = np.zeros(len(t))
     parts = {}
@@ -362,7 +384,7 @@ class RateTable:
 
     def __init__(self, d: LoopDesign):
         self._sampler = ScenarioSampler(d.cfg)
-        self._sampler.scenario = d.cfg.scenario
+        self._scenario = d.cfg.scenario
         self._period_ns = d.timebase.period_ns
         self._ns = 1e9 / self._sampler.rate_hz
 
@@ -378,7 +400,7 @@ class RateTable:
             raise ProtocolError(f'no rate_input sample held at {ts[0]}..{ts[-1]} ns')
         if len(stamps) > 1 and not (np.diff(stamps) > 0).all():
             raise ProtocolError('rate_input stamps not increasing (scenario.sample_rate_hz too high)')
-        values = profile_values(self._sampler, j0, j1)
+        values = profile_values(self._scenario, self._sampler, j0, j1)
         if not np.isfinite(values).all():
             raise InputError('non-finite rate_input')
         return values[np.searchsorted(stamps, ts, side='right') - 1]
@@ -438,8 +460,8 @@ class _Run:
             for g, m in enumerate(range(m0, m1)):
                 rng = self.rngs[m]
                 row = noise[g]
-                for c in range(chunks):
-                    row[c * per:(c + 1) * per] = rng.standard_normal(per)
+                for c in range(chunks):  # NoiseSource's draws: one standard_normal(3 * 4096) per chunk
+                    fill_normals(rng, row[c * per:(c + 1) * per])
         a = self.a
         _kernel(k0, nk, self.N, self.D, self.block, self.stale, self.addon, self.noise_on, a['drift'],
                 a['period_s'], m0, m1, rates, noise, a['cf'], a['tab'], a['sc'], a['sb'], a['slr'], a['slq'],

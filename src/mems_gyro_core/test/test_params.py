@@ -128,3 +128,13 @@ def test_unstable_or_theorem1_violating_design_is_refused(r1_cfg):
     off = r1_cfg.with_values({'addon.bpf_center_ratio': 1.05, 'addon.bpf_bandwidth_hz': 50.0})
     with pytest.raises(ConfigError, match='Theorem 1 condition fails'):
         build_design(off)
+
+
+def test_readme_parameter_table_is_the_schema():
+    """The README documents exactly the parameters the nodes declare (regenerate with
+    `python -m mems_gyro_core.params`)."""
+    import os
+    from mems_gyro_core.params import schema_markdown
+    from core_testdata import REPO
+    readme = open(os.path.join(REPO, 'README.md'), encoding='utf-8').read()
+    assert schema_markdown() in readme

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+import traceback
 from typing import Callable, List, Optional, Sequence
 
 import rclpy
@@ -38,7 +39,20 @@ def spin_nodes(nodes: Sequence, executor, spin_timeout_s: float = 0.05) -> int:
     next_check = time.monotonic() + 0.5
     starting = list(nodes)
     while True:
-        executor.spin_once(timeout_sec=spin_timeout_s)
+        try:
+            executor.spin_once(timeout_sec=spin_timeout_s)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            raise
+        except Exception as exc:  # a publish that timed out, a bug in a callback: stop, say why
+            traceback.print_exc()
+            name = nodes[0].get_name() if nodes else 'node'
+            hint = (' (a reliable KEEP_ALL publisher blocks, then fails, when a subscriber cannot keep up: '
+                    'is a slow recorder or probe subscribed?)' if 'publish' in str(exc).lower() else '')
+            if nodes:
+                nodes[0].fail(f'{type(exc).__name__}: {exc}{hint}')
+            else:
+                print(f'[FATAL] {name}: {type(exc).__name__}: {exc}{hint}', file=sys.stderr)
+            return EXIT_FAILED
         if starting:
             # until its peers are matched a node polls; afterwards its callbacks drive it
             for n in starting:

@@ -45,7 +45,8 @@ def test_record_exact_counts_values_and_stamps(tools):
     n = 2000
     bag = tools.tmp / 'bag'
     t0 = time.monotonic()
-    rec = tools.start_record('-o', bag, '--quiet', '-a', '--exclude', '^/(rosout|parameter_events)$',
+    rec = tools.start_record('-o', bag, '--quiet', '-a',
+                             '--exclude', '^/(rosout|parameter_events)$',
                              '--topic', f'{TOPIC}:{POINT}')
     pub = tools.start_publisher('--topic', TOPIC, '-n', n, '--keep-all', '--wait-subs',
                                 '--string-topic', '/chatter', '--string-every', 100)
