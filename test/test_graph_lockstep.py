@@ -7,7 +7,7 @@ import math
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 
-from graph_cases import KEEP_ALL, OUTPUTS, as_pairs, collect, engine_pairs, run_and_collect, start_graph
+from graph_cases import KEEP_ALL, OUTPUTS, collect, engine_pairs, run_and_collect, start_graph
 
 QUIET = {'noise.enabled': False, 'duration_s': 0.005}
 NOISY = {'noise.enabled': True, 'duration_s': 0.004}

@@ -9,7 +9,7 @@ import textwrap
 
 import pytest
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
 from graph_cases import (KEEP_ALL, NODES, OUTPUTS, R1, REPO, args_for, as_pairs, collect, engine_pairs,
                          start_graph)
@@ -32,7 +32,7 @@ def readme_topic_table():
 def test_introspection_matches_the_readme_topic_table(graph, probe):
     table = readme_topic_table()
     assert len(table) == 10
-    procs = start_graph(graph, {'duration_s': 2.0, 'noise.enabled': False, 'wait_for_observers': 0,
+    start_graph(graph, {'duration_s': 2.0, 'noise.enabled': False, 'wait_for_observers': 0,
                                 'loop_timeout_s': 20.0})
     expected = {t if t.startswith('/') else '/' + t for t in table}
 

@@ -12,12 +12,12 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import asdict, dataclass
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, Tuple
 
 import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
 
-from .design import LoopDesign, PlantModel, closed_loop_t, discretise_plant
+from .design import LoopDesign, closed_loop_t
 from .filters import SOSFilter
 from .units import DEG_PER_RAD
 

@@ -162,3 +162,11 @@ def test_quadrature_drift_is_tracked(quiet_cfg):
     # and the rate estimate stays unbiased by the drifting quadrature
     rate = res.streams['rate_estimate']
     assert abs(rate.values[-1] - cfg.scenario.step_rate_rad_s) < 0.01 * math.pi / 180
+
+
+def test_long_runs_report_progress(quiet_cfg, capsys):
+    """simulated time done, samples/s, real-time factor and time left, on stderr."""
+    engine.run(quiet_cfg, duration_s=0.02, progress=True, label='probe run')
+    err = capsys.readouterr().err
+    assert 'probe run' in err and 'ms sim' in err and 'samples/s' in err and 'RTF' in err
+    assert '20.00 ms sim' in err or '19.99' in err   # reached the end of the run

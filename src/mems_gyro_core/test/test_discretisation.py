@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from mems_gyro_core.blocks import ForceBalanceController, SensePlant
-from mems_gyro_core.design import build_design, discretise_plant
+from mems_gyro_core.design import build_design
 from mems_gyro_core.filters import SOSFilter
 from mems_gyro_core import analysis
 

@@ -12,7 +12,7 @@ import math
 
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 
-from mems_gyro_core.blocks import AdaptiveAddon, InputError, ProtocolError
+from mems_gyro_core.blocks import AdaptiveAddon
 
 from .loop_node import LoopNode
 from .messages import LOOP_QOS

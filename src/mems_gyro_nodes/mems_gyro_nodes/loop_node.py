@@ -12,13 +12,12 @@ from __future__ import annotations
 import time
 from abc import ABC, abstractmethod
 from collections import deque
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Tuple
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from mems_gyro_core.design import LoopDesign, build_design
-from mems_gyro_core.params import ConfigError
 
 from .messages import OUTPUT_QOS
 from .ros_params import declare_gyro_parameters
