@@ -10,20 +10,25 @@ compensation applied ``staleness_blocks`` blocks late, and the boxcar output
 decimation.  Every coefficient and table is read from the step objects
 themselves (``SensePlant(d)._a11`` ...), so the kernel cannot disagree with
 them about a constant, and the noise is the same stream: each member's
-``numpy.random.Generator`` draws the same chunks of 3 * 4096 normals as
-:class:`blocks.NoiseSource` and passes them in.
+``numpy.random.Generator(PCG64(seed))`` draws, in order, the normals
+:class:`blocks.NoiseSource` draws (numba's port of numpy's ziggurat on the
+same bit generator: the same numbers, held equal by a test), and passes
+them in.
 
-Exactness: compiled without fastmath (no reassociation, no FMA contraction:
-LLVM fuses a*b + c only under the ``contract`` flag), with
-``error_model='numpy'`` (no division-by-zero checks; nothing divides by a
-value that can be zero), so its results equal the plain engine's bit for bit
+Exactness: compiled without fastmath, so LLVM neither reassociates nor fuses
+``a * b + c`` into an FMA (it contracts only under the ``contract`` flag; the
+tests would see a single fused multiply-add), with ``error_model='numpy'``
+(no division-by-zero branches; the only divisor is w0 > 0).  Integer
+schedule arithmetic (``k % N``, block and output counters) is exact either
+way.  So its streams equal the plain engine's bit for bit
 (``test_fast_engine.py``, ``test_ensemble.py``).
 
 One kernel serves both uses: ``run`` is a one-member ensemble.  Members are
-independent, so the kernel steps members outer, samples inner within a
-chunk of samples (state in registers), and all members advance chunk by
-chunk together; ``run_ensemble`` splits the members over threads (numba
-``nogil``; numpy's normal generation releases the GIL too).
+independent, so the kernel steps members outer, samples inner within a chunk
+of samples (the state and each filter's first section in registers), and all
+members finish a chunk before the next one starts; ``run_ensemble`` splits
+the members over threads (the kernel and the normal generation are
+``nogil``).
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ from __future__ import annotations
 import os
 import threading
 import time
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -41,7 +46,6 @@ from .engine import STREAM_NAMES, RunResult, Stream
 from .scenario import ScenarioSampler
 
 try:  # numba is pinned in requirements.txt; without it run() falls back to the plain engine
-    import numba
     from numba import njit
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover
@@ -116,9 +120,23 @@ def _kernel(k0, nk, N, D, block, stale, addon_on, noise_on, drift, period_s, m0,
         aaq = st[m, S_AAQ]
         w1 = 0.0
         w2 = 0.0
+        # the first section of each filter in registers (R1's filters have one section each)
+        c0, c1, c2, c3, c4 = sc[m, 0, 0], sc[m, 0, 1], sc[m, 0, 2], sc[m, 0, 3], sc[m, 0, 4]
+        zc0, zc1 = zc[m, 0, 0], zc[m, 0, 1]
+        r0, r1, r2, r3, r4 = slr[m, 0, 0], slr[m, 0, 1], slr[m, 0, 2], slr[m, 0, 3], slr[m, 0, 4]
+        zr0, zr1 = zlr[m, 0, 0], zlr[m, 0, 1]
+        q0_, q1_, q2_, q3_, q4_ = slq[m, 0, 0], slq[m, 0, 1], slq[m, 0, 2], slq[m, 0, 3], slq[m, 0, 4]
+        zq0, zq1 = zlq[m, 0, 0], zlq[m, 0, 1]
+        e0, e1, e2, e3, e4 = sb[m, 0, 0], sb[m, 0, 1], sb[m, 0, 2], sb[m, 0, 3], sb[m, 0, 4]
+        zb0, zb1 = zb[m, 0, 0], zb[m, 0, 1]
+        # the schedule as counters (an integer division per sample costs more than the arithmetic)
+        p = k0 % N                      # drive phase k % N
+        oc = k0 % D                     # position in the output interval
+        jo = k0 // D                    # output index of the interval
+        bc = k0 % block                 # position in the compensation block
+        bi = k0 // block                # block index
         for i in range(nk):
             k = k0 + i
-            p = k % N
             rate = rates[i]
             # -- plant.measure()
             if noise_on:
@@ -130,12 +148,16 @@ def _kernel(k0, nk, N, D, block, stale, addon_on, noise_on, drift, period_s, m0,
                 ym = y
             y_si = ym * q0
             # -- controller.step(): compensation due at this sample
-            if addon_on and k >= first_due and k % block == 0:
-                slot = (k // block - (1 + stale)) % nring
+            if addon_on and bc == 0 and k >= first_due:
+                slot = (bi - (1 + stale)) % nring
                 th_r = ring[m, slot, 0] * inv_w0_c
                 th_q = 2.0 * ring[m, slot, 1] / omega0_c
             x = y_si * inv_q0
-            for s in range(nc):
+            yy = c0 * x + zc0
+            zc0 = c1 * x - c3 * yy + zc1
+            zc1 = c2 * x - c4 * yy
+            x = yy
+            for s in range(1, nc):
                 yy = sc[m, s, 0] * x + zc[m, s, 0]
                 zc[m, s, 0] = sc[m, s, 1] * x - sc[m, s, 3] * yy + zc[m, s, 1]
                 zc[m, s, 1] = sc[m, s, 2] * x - sc[m, s, 4] * yy
@@ -144,14 +166,22 @@ def _kernel(k0, nk, N, D, block, stale, addon_on, noise_on, drift, period_s, m0,
             u = u_c - (th_r * tab[m, T_FR, p] + th_q * tab[m, T_FQ, p])
             # -- conventional demodulator
             x = u * tab[m, T_DR, p]
-            for s in range(nl):
+            yy = r0 * x + zr0
+            zr0 = r1 * x - r3 * yy + zr1
+            zr1 = r2 * x - r4 * yy
+            x = yy
+            for s in range(1, nl):
                 yy = slr[m, s, 0] * x + zlr[m, s, 0]
                 zlr[m, s, 0] = slr[m, s, 1] * x - slr[m, s, 3] * yy + zlr[m, s, 1]
                 zlr[m, s, 1] = slr[m, s, 2] * x - slr[m, s, 4] * yy
                 x = yy
             r = x
             x = u * tab[m, T_DQ, p]
-            for s in range(nl):
+            yy = q0_ * x + zq0
+            zq0 = q1_ * x - q3_ * yy + zq1
+            zq1 = q2_ * x - q4_ * yy
+            x = yy
+            for s in range(1, nl):
                 yy = slq[m, s, 0] * x + zlq[m, s, 0]
                 zlq[m, s, 0] = slq[m, s, 1] * x - slq[m, s, 3] * yy + zlq[m, s, 1]
                 zlq[m, s, 1] = slq[m, s, 2] * x - slq[m, s, 4] * yy
@@ -159,8 +189,8 @@ def _kernel(k0, nk, N, D, block, stale, addon_on, noise_on, drift, period_s, m0,
             q = x
             acr += r
             acq += q
-            out_now = (k + 1) % D == 0
-            j = (k + 1) // D - 1
+            out_now = oc == D - 1
+            j = jo
             if out_now:
                 out[m, O_CONV_R, j] = acr * dinv_d * w0_d
                 out[m, O_CONV_Q, j] = acq * dinv_d * half_w0_d
@@ -185,7 +215,11 @@ def _kernel(k0, nk, N, D, block, stale, addon_on, noise_on, drift, period_s, m0,
             # -- add-on
             if addon_on:
                 x = uc_si * inv_force_a
-                for s in range(nb):
+                yy = e0 * x + zb0
+                zb0 = e1 * x - e3 * yy + zb1
+                zb1 = e2 * x - e4 * yy
+                x = yy
+                for s in range(1, nb):
                     yy = sb[m, s, 0] * x + zb[m, s, 0]
                     zb[m, s, 0] = sb[m, s, 1] * x - sb[m, s, 3] * yy + zb[m, s, 1]
                     zb[m, s, 1] = sb[m, s, 2] * x - sb[m, s, 4] * yy
@@ -200,10 +234,26 @@ def _kernel(k0, nk, N, D, block, stale, addon_on, noise_on, drift, period_s, m0,
                     out[m, O_QUAD, j] = aaq * dinv_a * half_w0_a
                     aar = 0.0
                     aaq = 0.0
-                if (k + 1) % block == 0:
-                    slot = ((k + 1) // block - 1) % nring
+                if bc == block - 1:
+                    slot = bi % nring
                     ring[m, slot, 0] = rh * w0_a
                     ring[m, slot, 1] = qh * half_w0_a
+            # -- next sample
+            p += 1
+            if p == N:
+                p = 0
+            oc += 1
+            if oc == D:
+                oc = 0
+                jo += 1
+            bc += 1
+            if bc == block:
+                bc = 0
+                bi += 1
+        zc[m, 0, 0], zc[m, 0, 1] = zc0, zc1
+        zlr[m, 0, 0], zlr[m, 0, 1] = zr0, zr1
+        zlq[m, 0, 0], zlq[m, 0, 1] = zq0, zq1
+        zb[m, 0, 0], zb[m, 0, 1] = zb0, zb1
         st[m, S_Y] = y
         st[m, S_V] = v
         st[m, S_THR] = th_r
@@ -237,6 +287,21 @@ def fill_normals(rng: np.random.Generator, out: np.ndarray) -> None:
 
 
 USE_COMPILED_NORMALS = HAVE_NUMBA and os.environ.get('MEMS_GYRO_NUMPY_NORMALS', '') in ('', '0')
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _hold(k0, period_ns, stamps, values, out):  # pragma: no cover - compiled
+    """RateHold: out[i] = the value of the last scenario sample stamped at or before stamp(k0 + i).
+
+    stamp(k) = rint(k * period_ns) (round half to even, like Python's round and numpy's rint);
+    ``stamps`` starts at or before stamp(k0) and ends after the last stamp.
+    """
+    j = 0
+    for i in range(out.shape[0]):
+        ts = np.int64(np.rint((k0 + i) * period_ns))
+        while stamps[j + 1] <= ts:
+            j += 1
+        out[i] = values[j]
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
@@ -388,31 +453,27 @@ class RateTable:
         self._period_ns = d.timebase.period_ns
         self._ns = 1e9 / self._sampler.rate_hz
 
-    def loop_stamps(self, k0: int, k1: int) -> np.ndarray:
-        return np.rint(np.arange(k0, k1, dtype=np.float64) * self._period_ns).astype(np.int64)
-
     def rates(self, k0: int, k1: int) -> np.ndarray:
-        ts = self.loop_stamps(k0, k1)
-        j0 = max(0, int(ts[0] // self._ns) - 2)
-        j1 = int(ts[-1] // self._ns) + 4
+        t_first = int(round(k0 * self._period_ns))
+        t_last = int(round((k1 - 1) * self._period_ns))
+        j0 = max(0, int(t_first // self._ns) - 2)
+        j1 = int(t_last // self._ns) + 4
         stamps = np.rint(np.arange(j0, j1, dtype=np.float64) * self._ns).astype(np.int64)
-        if stamps[0] > ts[0] or stamps[-1] <= ts[-1]:  # pragma: no cover - a margin of 2 samples
-            raise ProtocolError(f'no rate_input sample held at {ts[0]}..{ts[-1]} ns')
+        if stamps[0] > t_first or stamps[-1] <= t_last:  # pragma: no cover - a margin of 2 samples
+            raise ProtocolError(f'no rate_input sample held at {t_first}..{t_last} ns')
         if len(stamps) > 1 and not (np.diff(stamps) > 0).all():
             raise ProtocolError('rate_input stamps not increasing (scenario.sample_rate_hz too high)')
         values = profile_values(self._scenario, self._sampler, j0, j1)
         if not np.isfinite(values).all():
             raise InputError('non-finite rate_input')
-        return values[np.searchsorted(stamps, ts, side='right') - 1]
+        out = np.empty(k1 - k0)
+        _hold(k0, self._period_ns, stamps, values, out)
+        return out
 
 
 # ---------------------------------------------------------------------------
 # running
 # ---------------------------------------------------------------------------
-def _empty_like_run(n_members: int, n_out: int, addon: bool) -> np.ndarray:
-    return np.zeros((n_members, 4, n_out))
-
-
 def _streams(d: LoopDesign, out: np.ndarray, true_out: np.ndarray, n: int, addon: bool, member: Optional[int]):
     D = d.output_decimation
     n_out = n // D
@@ -449,7 +510,7 @@ class _Run:
         self.noise_on = bool(cfg.noise.enabled)
         M = arrays['cf'].shape[0]
         self.ring = np.zeros((M, self.stale + 1, 2))
-        self.out = _empty_like_run(M, n // self.D, self.addon)
+        self.out = np.zeros((M, 4, n // self.D))
         self.rngs = [np.random.Generator(np.random.PCG64(s)) for s in arrays['seeds']] if self.noise_on else []
 
     def advance(self, k0: int, nk: int, rates: np.ndarray, m0: int, m1: int, noise: np.ndarray) -> None:
@@ -496,6 +557,7 @@ def run(cfg_or_design, duration_s: Optional[float] = None) -> RunResult:
         rates = table.rates(k0, k0 + nk)
         _decimate(k0, rates, r.D, dinv, acc, true_out)
         r.advance(k0, nk, rates, 0, 1, noise)
+    _check_finite(r.out)
     wall = time.perf_counter() - t0
     return RunResult(d, n, wall, _streams(d, r.out, true_out, n, r.addon, 0))
 
@@ -509,11 +571,14 @@ def default_threads() -> int:
 
 def run_ensemble(designs: Sequence[LoopDesign], duration_s: Optional[float] = None, threads: Optional[int] = None,
                  group: int = 16):
-    """All members chunk by chunk (4096 samples, one noise chunk), split over ``threads`` threads.
+    """All members together, chunk by chunk (4096 samples, one noise chunk), split over ``threads`` threads.
 
-    Returns an :class:`mems_gyro_core.ensemble.EnsembleResult` (kind 'fast').
-    Wall time counts everything after the designs: kernel arrays, noise
-    draws, the kernel, the streams.
+    Within a chunk the kernel steps a group of ``group`` members one after the
+    other (state in registers), then the next group; every member finishes a
+    chunk before any starts the next one.  Equal to the plain ensemble bit for
+    bit.  Returns an :class:`mems_gyro_core.ensemble.EnsembleResult` (kind
+    'fast'); its wall time counts everything after the designs: kernel
+    arrays, noise draws, the kernel, the streams.
     """
     from .ensemble import EnsembleResult
     designs = list(designs)
@@ -521,11 +586,11 @@ def run_ensemble(designs: Sequence[LoopDesign], duration_s: Optional[float] = No
     n = d0.timebase.samples_in(d0.cfg.duration_s if duration_s is None else duration_s)
     M = len(designs)
     threads = max(1, min(threads or default_threads(), M))
+    size = NOISE_CHUNK_SAMPLES
     t0 = time.perf_counter()
     arrays = stacked_arrays(designs)
     r = _Run(d0, arrays, n)
     table = RateTable(d0)
-    size = NOISE_CHUNK_SAMPLES
     chunks = list(_chunks(n, size))
     rates = [table.rates(k0, k0 + nk) for k0, nk in chunks]
     true_out = np.zeros(n // r.D)
@@ -540,8 +605,7 @@ def run_ensemble(designs: Sequence[LoopDesign], duration_s: Optional[float] = No
             noise = np.empty((group, 3 * size)) if r.noise_on else np.zeros((1, 1))
             for (k0, nk), rt in zip(chunks, rates):
                 for g0 in range(lo, hi, group):
-                    g1 = min(hi, g0 + group)
-                    r.advance(k0, nk, rt, g0, g1, noise)
+                    r.advance(k0, nk, rt, g0, min(hi, g0 + group), noise)
         except BaseException as exc:  # pragma: no cover - re-raised below
             errors.append(exc)
 
@@ -565,4 +629,4 @@ def run_ensemble(designs: Sequence[LoopDesign], duration_s: Optional[float] = No
 def _check_finite(out: np.ndarray) -> None:
     if not np.isfinite(out).all():
         bad = np.argwhere(~np.isfinite(out))[0]
-        raise InputError(f'ensemble member {bad[0]} produced a non-finite output (diverged)')
+        raise InputError(f'member {bad[0]} produced a non-finite output (the loop diverged)')

@@ -88,3 +88,22 @@ def test_compiled_normals_equal_numpy():
     fast_engine.fill_normals(rng, buf[:3 * NOISE_CHUNK_SAMPLES])
     fast_engine.fill_normals(rng, buf[3 * NOISE_CHUNK_SAMPLES:])
     assert got == buf[:len(got)].tolist()
+
+
+def test_rate_table_equals_rate_hold(r1_cfg):
+    # the rate each loop sample holds, as engine.run_loop gets it from RateHold, across chunk boundaries
+    from mems_gyro_core.blocks import RateHold
+    cfg = r1_cfg.with_values({'scenario.components': ['step', 'sine'], 'scenario.step.time_s': 0.001,
+                              'scenario.sample_rate_hz': 77777.0})
+    d = build_design(cfg)
+    sampler, hold, j = ScenarioSampler(cfg), RateHold(), 0
+    want = []
+    for k in range(9000):
+        ts = d.timebase.stamp_ns(k)
+        while not hold.ready(ts):
+            hold.push(*sampler.sample(j))
+            j += 1
+        want.append(hold.value_at(ts))
+    table = fast_engine.RateTable(d)
+    got = np.concatenate([table.rates(k0, min(9000, k0 + 4096)) for k0 in range(0, 9000, 4096)])
+    np.testing.assert_array_equal(got.view(np.uint64), np.array(want).view(np.uint64))

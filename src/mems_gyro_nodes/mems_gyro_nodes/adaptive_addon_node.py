@@ -37,6 +37,7 @@ class AdaptiveAddonNode(LoopNode):
         self._check_every = self.cfg.clock_period_samples
 
     def process(self) -> None:
+        send = self.send
         if not self.gate_open():
             self.waiting_for = 'a force_balance subscriber on compensation'
             return
@@ -54,12 +55,12 @@ class AdaptiveAddonNode(LoopNode):
                 continue
             comp = a.step(k, u)
             if comp is not None and comp.applies_from < self.n_samples:
-                self._comp_pub.publish(vector(tb.stamp_ns(comp.applies_from), comp.rate_rad_s,
+                send(self._comp_pub, vector(tb.stamp_ns(comp.applies_from), comp.rate_rad_s,
                                               comp.quadrature_rad_s, 0.0))
             est = a.estimate
             if est is not None:
-                self._rate_pub.publish(vector(ts, 0.0, 0.0, est[0]))
-                self._quad_pub.publish(vector(ts, 0.0, 0.0, est[1]))
+                send(self._rate_pub, vector(ts, 0.0, 0.0, est[0]))
+                send(self._quad_pub, vector(ts, 0.0, 0.0, est[1]))
             self.progressed()
             if a.k % self._check_every == 0 and not (
                     self.check_single_publisher('force_balance/control_output', 'force_balance')

@@ -52,6 +52,7 @@ class ForceBalanceNode(LoopNode):
                 self.process()   # a sample may have been waiting for it
 
     def process(self) -> None:
+        send = self.send
         if not self.gate_open():
             self.waiting_for = 'plant and adaptive_addon subscribers'
             return
@@ -72,12 +73,12 @@ class ForceBalanceNode(LoopNode):
                 self.reject('proof_mass/position', f'non-finite position {y} at sample {k}')
                 continue
             force, uc = ctrl.step(k, y)
-            self._force_pub.publish(wrench(ts, 0.0, force, 0.0, 0.0, 0.0, 0.0))
-            self._uc_pub.publish(wrench(ts, 0.0, uc, 0.0, 0.0, 0.0, 0.0))
+            send(self._force_pub, wrench(ts, 0.0, force, 0.0, 0.0, 0.0, 0.0))
+            send(self._uc_pub, wrench(ts, 0.0, uc, 0.0, 0.0, 0.0, 0.0))
             conv = ctrl.conventional
             if conv is not None:
-                self._rate_pub.publish(self._vector.pack(ts, 0.0, 0.0, conv[0]))
-                self._quad_pub.publish(self._vector.pack(ts, 0.0, 0.0, conv[1]))
+                send(self._rate_pub, self._vector.pack(ts, 0.0, 0.0, conv[0]))
+                send(self._quad_pub, self._vector.pack(ts, 0.0, 0.0, conv[1]))
             self.progressed()
             if ctrl.k % self._check_every == 0 and not (
                     self.check_single_publisher('proof_mass/position', 'plant')

@@ -84,6 +84,30 @@ class LoopNode(Node, ABC):
     def output_publisher(self, msg_type, topic: str, qos=OUTPUT_QOS):
         return self.loop_publisher(msg_type, topic, qos, None)
 
+    def send(self, pub, data: bytes) -> None:
+        """Publish, treating a publish that timed out as back-pressure, not as an error.
+
+        A reliable KEEP_ALL writer whose slowest reader (a recorder, a probe)
+        lags blocks for the RMW's blocking time and then fails without
+        writing the sample; the lockstep can wait, so try again until
+        ``loop_timeout_s`` passes, then stop the graph saying why.
+        """
+        try:
+            pub.publish(data)
+        except Exception as first:  # rclpy raises RCLError('... cannot publish data')
+            deadline = time.monotonic() + self.cfg.loop_timeout_s
+            self.get_logger().warning(f'{pub.topic_name}: a subscriber is not keeping up ({first}); '
+                                      'waiting for it (back-pressure)', throttle_duration_sec=5.0)
+            while True:
+                try:
+                    pub.publish(data)
+                    return
+                except Exception as exc:
+                    if time.monotonic() > deadline:
+                        self.fail(f'{pub.topic_name}: could not publish for {self.cfg.loop_timeout_s} s: {exc} '
+                                  '(a reliable subscriber stopped reading: a stuck recorder or probe?)')
+                        raise
+
     def check_single_publisher(self, topic: str, role: str) -> bool:
         """Fail when a second node publishes a loop topic this node consumes."""
         n = self.count_publishers(self.resolve_topic_name(topic))

@@ -47,11 +47,13 @@ class PlantNode(LoopNode):
         self._progress = Progress(self.n_samples, self.timebase.sample_rate_hz, self.get_fully_qualified_name())
 
     def _publish_clock(self, ns: int) -> None:
+        send = self.send
         data = pack_clock(ns)
         for p in self._clock_pubs:
-            p.publish(data)
+            send(p, data)
 
     def process(self) -> None:
+        send = self.send
         tb = self.timebase
         while self._rates:
             ts, v = self._vector.unpack(self._rates.popleft())
@@ -100,7 +102,7 @@ class PlantNode(LoopNode):
             k, x, y = self.plant.measure()
             if k == 0:
                 self._publish_clock(0)
-            self._pos_pub.publish(self._pos.pack(ts, x, y, 0.0))
+            send(self._pos_pub, self._pos.pack(ts, x, y, 0.0))
             self._awaiting_force = True
 
 

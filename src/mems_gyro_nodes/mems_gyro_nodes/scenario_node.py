@@ -42,6 +42,7 @@ class ScenarioNode(LoopNode):
                 self.process()
 
     def process(self) -> None:
+        send = self.send
         if not self.gate_open():
             self.waiting_for = 'a plant subscriber on rate_input'
             return
@@ -52,7 +53,7 @@ class ScenarioNode(LoopNode):
             if ns > limit:
                 self.waiting_for = f'the plant clock to pass {ns - self._lead_ns} ns'
                 return
-            self._pub.publish(pack(ns, 0.0, 0.0, value))
+            send(self._pub, pack(ns, 0.0, 0.0, value))
             self._j += 1
             self.progressed()
         if self.check_single_publisher('rate_input', 'scenario'):

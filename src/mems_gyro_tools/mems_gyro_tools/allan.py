@@ -48,9 +48,16 @@ How the white-noise (-1/2) region is chosen (:func:`fit_white_noise`)
 
 When no such region exists (e.g. the adaptive estimate of set R1 in a run
 shorter than ~30 s: its noise is blue, ADEV ~ 1/tau, see
-:func:`rate_noise_psd`), ``N`` is not reported; ``arw_upper_bound`` is
-``min(adev * sqrt(tau))`` over the reliable taus, a strict upper bound on
-``N`` because the Allan variances of independent noise terms add.
+:func:`rate_noise_psd`), ``N`` is not reported.  ``arw_upper_bound`` is
+``min(adev * sqrt(tau) * (1 + 2 rel_err))`` over the reliable taus: the
+Allan variances of independent noise terms add, so ``adev * sqrt(tau) >= N``
+at every tau, and the factor keeps a low-scattered point from undercutting
+it (a ~2-sigma bound).
+
+Where a 1/tau term still dominates as the curve turns to -1/2 (R1 again),
+the line fit is biased high; :func:`fit_noise_terms` (the IEEE 952 Annex C
+least-squares decomposition) separates the terms and is the better estimate
+of ``N`` there.
 
 The adaptive rate estimate (connection to the analytic resolution)
 ------------------------------------------------------------------
@@ -208,7 +215,7 @@ class AllanSummary:
     arw_region_s: Optional[tuple]    # (tau_lo, tau_hi) of the fit
     arw_points: int
     arw_rel_err: Optional[float]     # approximate 1-sigma relative error of N
-    arw_upper_bound: Optional[float]  # min(adev sqrt(tau)) over the reliable range
+    arw_upper_bound: Optional[float]  # min(adev sqrt(tau) (1 + 2 rel_err)) over the reliable range
     bias_instability: Optional[float]  # min adev / 0.664 [unit]
     bias_tau_s: Optional[float]
     bias_is_upper_bound: bool        # the minimum sits at the end of the range (curve still falling)
@@ -270,10 +277,10 @@ def summarize(curve: AllanCurve, tau_min: float = 0.0, tau_max: Optional[float] 
     note = ''
     if not ok.any():
         return AllanSummary(tau_min, tau_max, None, None, 0, None, None, None, None, False,
-                            f'record too short: no tau in [{tau_min:.3g}, {tau_max:.3g}] s '
-                            f'(record {curve.duration_s:.3g} s; needs > {10 * tau_min:.3g} s)', curve)
+                            f'record too short: the fit needs tau >= {tau_min:.3g} s and tau <= record/10 = '
+                            f'{tau_max:.3g} s, i.e. a record longer than {10 * tau_min:.3g} s', curve)
     n, region, pts, rel = fit_white_noise(curve, tau_min, tau_max, slope_tol, min_points)
-    upper = float(np.min(ad[ok] * np.sqrt(t[ok])))
+    upper = float(np.min(ad[ok] * np.sqrt(t[ok]) * (1.0 + 2.0 * curve.rel_err[ok])))
     i_min = int(np.argmin(np.where(ok, ad, np.inf)))
     last_ok = int(np.nonzero(ok)[0][-1])
     at_edge = i_min == last_ok
@@ -361,13 +368,13 @@ class RateAllanPrediction:
 
 
 def predict_rate_allan(design, taus: Sequence[float], sigma_cov_rad_s: Optional[float] = None,
-                       points: int = 3000) -> RateAllanPrediction:
+                       points: int = 4000) -> RateAllanPrediction:
     """Predicted ADEV of the adaptive rate estimate at ``taus`` (from :func:`rate_noise_psd`)."""
     from mems_gyro_core import analysis
 
     an = analysis.analyze(design)
     a = 2.0 * math.pi * an.bandwidth_hz
-    fmax = max(50.0 * an.envelope_pole_hz, 20.0 * an.bandwidth_hz)
+    fmax = max(200.0 * an.envelope_pole_hz, 100.0 * an.bandwidth_hz)
     fmin = min(1e-4, 0.01 / max(float(np.max(taus)) if len(taus) else 1.0, 1e-9))
     f = np.logspace(math.log10(fmin), math.log10(fmax), points)
     s = rate_noise_psd(design, f)
@@ -377,3 +384,60 @@ def predict_rate_allan(design, taus: Sequence[float], sigma_cov_rad_s: Optional[
         arw_floor=math.sqrt(float(s[0])),
         arw_white_equivalent=None if sigma_cov_rad_s is None else sigma_cov_rad_s * math.sqrt(2.0 / a),
         sigma_cov_rad_s=sigma_cov_rad_s, bandwidth_hz=an.bandwidth_hz, f_hz=f, psd=s)
+
+
+# ---------------------------------------------------------------------------
+# IEEE 952 noise terms
+# ---------------------------------------------------------------------------
+@dataclass
+class NoiseTerms:
+    """Least-squares decomposition sigma^2(tau) = sum C_n tau^n (IEEE 952 Annex C), C_n >= 0.
+
+    ``quantization`` Q (n = -2, C = 3 Q^2; here also any blue, S ~ f^2 noise
+    below the loop's bandwidth), ``arw`` N (n = -1, C = N^2), ``bias``
+    B (n = 0, C = 2 ln2 / pi B^2), ``rrw`` K (n = +1, C = K^2 / 3); None when
+    the term was not fitted; units of the samples (N in unit sqrt(s)).
+    """
+
+    quantization: Optional[float]
+    arw: Optional[float]
+    bias: Optional[float]
+    rrw: Optional[float]
+    tau_range_s: tuple
+    points: int
+
+
+def fit_noise_terms(curve: AllanCurve, tau_min: float = 0.0, tau_max: Optional[float] = None,
+                    terms: Sequence[int] = (-2, -1, 0, 1)) -> Optional[NoiseTerms]:
+    """Non-negative weighted least squares of the Allan variance on the reliable taus.
+
+    Weights: 1 / (2 sigma^2 rel_err)^2, the variance of each AVAR point.
+    Unlike the -1/2 line of :func:`fit_white_noise`, this separates white
+    noise from a 1/tau (quantization-like or blue) term that still dominates
+    at the taus of the record.
+    """
+    from scipy.optimize import nnls
+
+    if tau_max is None:
+        tau_max = curve.duration_s / 10.0
+    t, ad = curve.taus, curve.adev
+    ok = (t >= tau_min * (1 - 1e-12)) & (t <= tau_max * (1 + 1e-12))
+    if ok.sum() < len(terms) + 1:
+        return None
+    t, av, rel = t[ok], ad[ok] ** 2, curve.rel_err[ok]
+    w = 1.0 / (2.0 * av * rel)
+    X = np.column_stack([t ** n for n in terms]) * w[:, None]
+    # scale the columns so nnls is well conditioned
+    sc = np.max(np.abs(X), axis=0)
+    sc[sc == 0] = 1.0
+    c, _ = nnls(X / sc, av * w)
+    c = c / sc
+    coef = dict(zip(terms, c))
+
+    def root(n, k):
+        v = coef.get(n)
+        return None if v is None else math.sqrt(v * k)
+
+    return NoiseTerms(quantization=root(-2, 1.0 / 3.0), arw=root(-1, 1.0),
+                      bias=root(0, math.pi / (2.0 * math.log(2.0))), rrw=root(1, 3.0),
+                      tau_range_s=(float(t[0]), float(t[-1])), points=int(ok.sum()))

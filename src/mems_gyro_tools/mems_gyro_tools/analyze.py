@@ -38,8 +38,7 @@ Outputs (OUT_DIR, default ``BAG/analysis``):
   window, the predicted curve (noise model of :mod:`mems_gyro_tools.allan`),
   the fitted -1/2 (ARW) line, the predicted white floor and the bias
   instability;
-- ``summary.json``: see :func:`analyze_streams` (keys documented there and
-  in the README).
+- ``summary.json``: the keys are listed in :func:`analyze_streams`.
 
 Steady window: from ``t_change + settle_tau * tau`` to the end, where
 ``tau = 1/(a cos psi)`` is the rate loop's time constant (analysis),
@@ -167,23 +166,28 @@ def _norm_ns(ns: Optional[str]) -> str:
 
 
 def detect_namespace(topics: Sequence[str]) -> str:
-    """The namespace of the one gyro in a bag (its topics matched against :data:`TOPICS`)."""
-    score: Dict[str, set] = {}
+    """The namespace of the one gyro in a bag (its topics matched against :data:`TOPICS`).
+
+    ``/ns/conventional/rate_estimate`` also ends in ``/rate_estimate``: a
+    candidate whose topics are all explained by a shorter candidate is dropped.
+    """
+    found: Dict[str, set] = {}
     for t in topics:
         for rel in TOPICS:
-            if rel == 'clock':
-                continue
-            if t.endswith('/' + rel):
-                score.setdefault(t[:-len(rel) - 1], set()).add(rel)
-    if not score:
+            if rel != 'clock' and t.endswith('/' + rel):
+                found.setdefault(t[:-len(rel) - 1], set()).add(t)
+    if not found:
         raise ConfigError('no mems_gyro topics in this bag (looked for rate_estimate, rate_input, '
                           '... under any namespace); topics: ' + ', '.join(sorted(topics)))
-    best = max(len(v) for v in score.values())
-    found = sorted(ns for ns, v in score.items() if len(v) >= max(2, best // 2) or len(v) == best)
-    if len(found) > 1:
+    real = []
+    for ns in sorted(found, key=len):
+        shorter = set().union(*(found[o] for o in real)) if real else set()
+        if not found[ns] <= shorter:
+            real.append(ns)
+    if len(real) > 1:
         raise ConfigError('several gyros in this bag, choose one with --namespace: '
-                          + ', '.join(ns or '/' for ns in found))
-    return found[0]
+                          + ', '.join(ns or '/' for ns in real))
+    return real[0]
 
 
 class _TailDecoder:
@@ -235,6 +239,12 @@ def read_streams(bag, namespace: Optional[str] = None, quiet: bool = False,
             counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
             types[c.topic] = c.msgtype
         ns = _norm_ns(namespace) if namespace is not None else detect_namespace(list(counts))
+        if namespace is not None and not any(f'{ns}/{rel}' in counts for rel in TOPICS if rel != 'clock'):
+            try:
+                found = detect_namespace(list(counts)) or '/'
+            except ConfigError as exc:
+                found = str(exc)
+            raise ConfigError(f'no mems_gyro topics under the namespace {ns or "/"} in {path} (found: {found})')
         want: Dict[str, str] = {}
         notes: List[str] = []
         for rel, (typ, fld) in TOPICS.items():
@@ -288,6 +298,8 @@ def read_streams(bag, namespace: Optional[str] = None, quiet: bool = False,
             bar.close()
     streams = {}
     for rel in stamps:
+        if not stamps[rel]:
+            continue          # listed in the bag, never published (e.g. the add-on's topics with it off)
         st = np.array(stamps[rel], dtype=np.int64)
         va = np.array(values[rel], dtype=np.float64)
         order = np.argsort(st, kind='stable')
@@ -303,16 +315,24 @@ def read_streams(bag, namespace: Optional[str] = None, quiet: bool = False,
 # ---------------------------------------------------------------------------
 # streams from the reference engine (the same analysis, for comparison)
 # ---------------------------------------------------------------------------
-def engine_streams(cfg: GyroConfig, duration_s: Optional[float] = None, progress: Optional[bool] = False):
+def engine_streams(cfg: GyroConfig, duration_s: Optional[float] = None, progress: Optional[bool] = False,
+                   uc: bool = True, fast: bool = False):
     """Run the reference engine and return (streams as the bag would hold them, RunResult).
 
     ``rate_input`` is the scenario's samples as the scenario node publishes
-    them (not the engine's boxcar-averaged stream); u_C is traced per sample.
+    them (not the engine's boxcar-averaged stream); with ``uc``, u_C is traced
+    per sample (``force_balance/control_output``).  ``fast`` (without ``uc``)
+    runs :func:`mems_gyro_core.fast_engine.run`, the compiled form of the same
+    engine (equal bit for bit), for long runs.
     """
     from mems_gyro_core import engine
     from mems_gyro_core.scenario import ScenarioSampler
 
-    r = engine.run(cfg, duration_s=duration_s, trace=True, trace_every=1, progress=progress)
+    if fast and not uc:
+        from mems_gyro_core import fast_engine
+        r = fast_engine.run(cfg, duration_s=duration_s)
+    else:
+        r = engine.run(cfg, duration_s=duration_s, trace=uc, trace_every=1, progress=progress)
     tb = r.design.timebase
     n = r.samples
     out = {k: v for k, v in r.streams.items() if k != 'rate_input'}
@@ -321,8 +341,9 @@ def engine_streams(cfg: GyroConfig, duration_s: Optional[float] = None, progress
     pairs = [sampler.sample(j) for j in range(j_end)]
     out['rate_input'] = Stream(np.array([p[0] for p in pairs], dtype=np.int64),
                                np.array([p[1] for p in pairs], dtype=np.float64))
-    out[UC_TOPIC] = Stream(np.array([tb.stamp_ns(k) for k in range(n)], dtype=np.int64),
-                           np.asarray(r.traces['u_c'], dtype=np.float64))
+    if uc:
+        out[UC_TOPIC] = Stream(np.rint(np.arange(n, dtype=np.int64) * tb.period_ns).astype(np.int64),
+                               np.asarray(r.traces['u_c'], dtype=np.float64))
     return out, r
 
 
@@ -371,27 +392,49 @@ def held_at(stamps_in: np.ndarray, values_in: np.ndarray, at_ns: np.ndarray) -> 
     return values_in[np.clip(i, 0, len(values_in) - 1)]
 
 
+def _first_sample_at_or_after(tb, stamps_ns: np.ndarray) -> np.ndarray:
+    """Smallest loop index k with stamp_ns(k) = round(k T_s) >= each stamp."""
+    p = tb.period_ns
+    k = np.maximum(np.floor(stamps_ns / p).astype(np.int64) - 1, 0)
+    for _ in range(4):   # at most a couple of steps: the estimate is within one sample
+        behind = np.rint(k * p).astype(np.int64) < stamps_ns
+        if not behind.any():
+            break
+        k = k + behind
+    return k
+
+
 def truth_at_estimates(design, rate_input: Stream, est_stamps: np.ndarray) -> np.ndarray:
     """The true rate as the estimates see it: the held input, boxcar-averaged over each output interval.
 
-    Estimate j is the mean over samples ``(j+1) D - D .. (j+1) D - 1``; when
-    the stamps sit on that grid (they do in a complete run), the same mean of
-    the held input is taken; else the held value at the stamp.
+    Estimate j is the mean over loop samples ``(j+1) D - D .. (j+1) D - 1``;
+    when the stamps sit on that grid (they do in a complete run), the same
+    mean of the held input is taken (from the cumulative sum of the held,
+    piecewise-constant input over loop samples, so a long run costs nothing
+    per loop sample); else the held value at the stamp.
     """
     tb = design.timebase
     D = design.output_decimation
     if len(est_stamps) == 0:
         return np.zeros(0)
-    k_last = np.array([tb.index_from_ns(int(s)) for s in est_stamps])
+    est_stamps = np.asarray(est_stamps, dtype=np.int64)
+    k_last = np.rint(est_stamps / tb.period_ns).astype(np.int64)
     j = (k_last + 1) // D
     on_grid = np.all((k_last + 1) % D == 0) and np.array_equal(j, np.arange(1, len(j) + 1))
-    if not on_grid:
+    if not on_grid or len(rate_input.values) == 0:
         return held_at(rate_input.stamps_ns, rate_input.values, est_stamps)
-    n = len(j) * D
-    k = np.arange(n, dtype=np.int64)
-    sample_ns = np.rint(k * tb.period_ns).astype(np.int64)
-    held = held_at(rate_input.stamps_ns, rate_input.values, sample_ns)
-    return held.reshape(-1, D).mean(axis=1)
+    # segment i of the held input covers loop samples K[i] <= k < K[i+1]
+    K = _first_sample_at_or_after(tb, rate_input.stamps_ns)
+    v = rate_input.values
+    seg_len = np.diff(K)
+    C = np.concatenate([[0.0], np.cumsum(v[:-1] * seg_len)])    # sum of held values over k < K[i]
+
+    def cum(k):   # sum of the held input over loop samples 0 .. k-1
+        i = np.clip(np.searchsorted(K, k, side='right') - 1, 0, len(K) - 1)
+        return C[i] + v[i] * (k - K[i])
+
+    ends = k_last + 1
+    return (cum(ends) - cum(ends - D)) / D
 
 
 def input_change_time(rate_input: Stream) -> Tuple[float, str]:
@@ -428,18 +471,20 @@ def detect_sine(rate_input: Stream, t_from: float = 0.0) -> Optional[float]:
     spec = np.abs(np.fft.rfft(x0 * np.hanning(len(x0))))
     freqs = np.fft.rfftfreq(len(x0), dt)
     k = int(np.argmax(spec[1:])) + 1
-    best = None
-    for f in np.linspace(freqs[max(k - 1, 1)], freqs[min(k + 1, len(freqs) - 1)], 41):
-        if f <= 0:
-            continue
+    from scipy.optimize import minimize_scalar
+
+    def unexplained(f):
         fit = metrics.fit_sine(t, x, f)
         resid = x - (fit.amplitude * np.sin(2 * np.pi * f * t + fit.phase_rad) + fit.offset)
-        r2 = 1.0 - float(np.mean(resid * resid)) / var
-        if best is None or r2 > best[1]:
-            best = (float(f), r2)
-    if best is None or best[1] < 0.95 or (t[-1] - t[0]) * best[0] < 2.0:
+        return float(np.mean(resid * resid)) / var
+
+    lo, hi = freqs[max(k - 1, 1)], freqs[min(k + 1, len(freqs) - 1)]
+    opt = minimize_scalar(unexplained, bounds=(lo, hi), method='bounded',
+                          options={'xatol': 1e-9 * hi})
+    f = float(opt.x)
+    if 1.0 - opt.fun < 0.95 or (t[-1] - t[0]) * f < 2.0:
         return None
-    return best[0]
+    return f
 
 
 def _stats(t: np.ndarray, x: np.ndarray) -> Dict:
@@ -469,14 +514,16 @@ def analyze_streams(streams: Mapping[str, Stream], cfg: GyroConfig, counts: Opti
     many samples), ``messages_complete``; ``analytic`` (bandwidth, tau,
     psi, sigma from eq. 20 when noise is on, envelope pole, quadrature
     bandwidth); ``true_rate`` (input kind, change time, final value);
-    ``steady_window`` ([from, to] s); ``estimates.<topic>`` (mean, std,
+    ``steady_window_s`` ([from, to]); ``estimates.<topic>`` (mean, std,
     std_stderr (batch means), samples, true mean, bias; the analytic sigma
     and bandwidth beside them); ``sine`` (when the input is one: measured
     and predicted ratio and phase); ``quadrature`` (final, true, t63, t98,
-    relative error); ``control_output`` (u_C RMS per drive cycle at the start
-    and in the steady window, the force it balances without the add-on);
-    ``allan`` (ARW and its region, upper bound, bias instability, the
-    predicted curve's values).
+    relative error); ``control_output`` (u_C RMS per drive cycle, broadband
+    and band-passed by B(z), at the start and in the steady window, and the
+    force it balances without the add-on); ``allan`` (ARW and its region,
+    its upper bound, bias instability, ``noise_terms`` (IEEE 952 term fit),
+    ``predicted`` (white floor, white-input equivalent, measured/predicted
+    ADEV at each tau)).
     """
     from mems_gyro_core.design import build_design
 
@@ -528,6 +575,7 @@ def analyze_streams(streams: Mapping[str, Stream], cfg: GyroConfig, counts: Opti
         'sigma_dps': res.rate_std_dps if res else None,
         'quadrature_sigma_rad_s': res.quadrature_std_rad_s if res else None,
         'demodulator_cutoff_hz': cfg.demodulator.lpf_cutoff_hz,
+        'bpf_bandwidth_hz': cfg.addon.bpf_bandwidth_hz,
     }
     # -- truth and the steady window --------------------------------------------
     rin = streams.get('rate_input')
@@ -636,8 +684,13 @@ def analyze_streams(streams: Mapping[str, Stream], cfg: GyroConfig, counts: Opti
         u = loop.values[:nc * N].reshape(nc, N)
         rms = np.sqrt(np.mean(u * u, axis=1))
         peak = np.max(np.abs(u), axis=1)
+        # e_B = B(z) u_C, what the adaptation law drives to zero (the same band-pass sections)
+        from scipy.signal import sosfilt
+        sos = np.array([[b0, b1, b2, 1.0, a1, a2] for b0, b1, b2, a1, a2 in d.bandpass])
+        eb = sosfilt(sos, loop.values[:nc * N]).reshape(nc, N)
+        rms_b = np.sqrt(np.mean(eb * eb, axis=1))
         tc = (k0 + (np.arange(nc) + 0.5) * N) * tb.period_s
-        data['uc'] = (tc, rms, peak)
+        data['uc'] = (tc, rms, peak, rms_b)
         m = tc >= t0
         om = float(rin.values[-1]) / d.scales.omega0_rad_s
         # the force the add-on cancels, as u_C would carry it without the add-on: |T| X |2 Omega, w_xy|
@@ -647,11 +700,17 @@ def analyze_streams(streams: Mapping[str, Stream], cfg: GyroConfig, counts: Opti
             'rms_steady_n': float(np.sqrt(np.mean(rms[m] ** 2))) if m.any() else None,
             'peak_steady_n': float(np.max(peak[m])) if m.any() else None,
             'rms_last_cycle_n': float(rms[-1]),
+            'bandpassed_rms_first_cycle_n': float(rms_b[0]),
+            'bandpassed_rms_peak_n': float(np.max(rms_b)),
+            'bandpassed_rms_steady_n': float(np.sqrt(np.mean(rms_b[m] ** 2))) if m.any() else None,
             'uncompensated_rms_n': d.scales.force_to_si(f_amp) / math.sqrt(2.0),
         }
-        if m.any() and s['control_output']['rms_steady_n']:
-            s['control_output']['reduction'] = s['control_output']['uncompensated_rms_n'] / s['control_output']['rms_steady_n']
+        co = s['control_output']
+        if co['bandpassed_rms_steady_n']:
+            co['bandpassed_reduction'] = co['uncompensated_rms_n'] / co['bandpassed_rms_steady_n']
     # -- Allan deviation --------------------------------------------------------------
+    if allan_topic not in streams and 'conventional/rate_estimate' in streams:
+        allan_topic = 'conventional/rate_estimate'      # add-on off: the conventional readout
     if allan_topic in streams and not noisy:
         s['allan'] = {'topic': allan_topic, 'note': 'noise.enabled is false: no noise to characterise'}
     elif allan_topic in streams and kind == 'varying':
@@ -684,7 +743,19 @@ def analyze_streams(streams: Mapping[str, Stream], cfg: GyroConfig, counts: Opti
                 'bias_tau_s': summ.bias_tau_s, 'bias_is_upper_bound': summ.bias_is_upper_bound,
                 'tau_range_s': [float(c.taus[0]), float(c.taus[-1])], 'note': summ.note,
             })
-            if noisy and cfg.addon.enabled:
+            nt = allan.fit_noise_terms(c, tau_min)
+            data['allan']['terms'] = nt
+            if nt is not None:
+                ad['noise_terms'] = {
+                    'method': 'IEEE 952 Annex C: non-negative least squares of sigma^2 = 3 Q^2/tau^2 + N^2/tau '
+                              '+ (2 ln2/pi) B^2 + K^2 tau/3 on the same taus',
+                    'tau_range_s': list(nt.tau_range_s), 'points': nt.points,
+                    'arw_rad_s_per_rthz': nt.arw, 'arw_deg_per_rth': allan.arw_deg_per_rth(nt.arw) if nt.arw else nt.arw,
+                    'quantization_rad_s_s': nt.quantization,
+                    'bias_instability_deg_per_h': allan.rate_deg_per_h(nt.bias) if nt.bias else nt.bias,
+                    'rate_random_walk_rad_s_per_rts': nt.rrw,
+                }
+            if noisy and cfg.addon.enabled and allan_topic == 'rate_estimate':
                 pred = allan.predict_rate_allan(d, c.taus, res.rate_std_rad_s if res else None)
                 data['allan']['predicted'] = pred
                 ad['predicted'] = {
@@ -796,7 +867,9 @@ def fig_sine(a: Analysis, out_dir: str) -> Optional[str]:
     pr, pp = si['predicted_amplitude_ratio'], math.radians(si['predicted_phase_deg'])
     pred = fi.amplitude * pr * np.sin(2 * np.pi * f * t[sel] + fi.phase_rad + pp) + fi.offset
     ax.plot(t[sel] * 1e3, pred * DEG_PER_RAD, 'r--', lw=1.1,
-            label=f"two-pole prediction a p/(s^2+ps+ap): {pr:.3f}, {si['predicted_phase_deg']:.1f} deg")
+            label=f"two-pole prediction a p/(s^2+ps+ap): {pr:.3f}, {si['predicted_phase_deg']:.1f} deg "
+                  f"(with the compensation delay: {si['predicted_with_delay_amplitude_ratio']:.3f}, "
+                  f"{si['predicted_with_delay_phase_deg']:.1f} deg)")
     if si.get('conventional_amplitude_ratio') is not None and 'conventional/rate_estimate' in data:
         tc, vc, _ = data['conventional/rate_estimate']
         mc = (tc >= t[sel][0]) & (tc <= t[sel][-1])
@@ -807,7 +880,9 @@ def fig_sine(a: Analysis, out_dir: str) -> Optional[str]:
     ax.set_ylabel('angular rate [deg/s]')
     ax.set_title(f"Fig. 6: {si['amplitude_dps']:.3g} deg/s sine at {f:.4g} Hz"
                  + (' (detected)' if si.get('detected') else ''))
-    ax.legend(loc='upper right', fontsize=8)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + 0.55 * (hi - lo))     # room for the legend above the curves
+    ax.legend(loc='upper center', fontsize=8, ncol=1)
     ax.grid(alpha=0.3)
     return _save(fig, out_dir, 'fig6_sine.png')
 
@@ -858,22 +933,25 @@ def fig_control_output(a: Analysis, out_dir: str) -> Optional[str]:
     if 'uc' not in data:
         return None
     plt = _plt()
-    tc, rms, peak = data['uc']
+    tc, rms, peak, rms_b = data['uc']
     co = s['control_output']
-    fig, ax = plt.subplots(figsize=(9, 4.8))
-    ax.semilogy(tc * 1e3, peak, color='tab:purple', lw=0.9, alpha=0.7, label='peak |u_C| per drive cycle')
-    ax.semilogy(tc * 1e3, rms, color='tab:blue', lw=1.4, label='RMS of u_C per drive cycle')
+    fig, ax = plt.subplots(figsize=(9, 5.0))
+    ax.semilogy(tc * 1e3, peak, color='tab:purple', lw=0.8, alpha=0.6, label='peak |u_C| per drive cycle')
+    ax.semilogy(tc * 1e3, rms, color='tab:blue', lw=1.2, label='RMS of u_C per drive cycle (broadband)')
+    ax.semilogy(tc * 1e3, rms_b, color='tab:green', lw=1.6,
+                label=f"RMS of e_B = B(z) u_C per cycle (band-pass {s['analytic'].get('bpf_bandwidth_hz', 0):g} Hz)")
     ax.axhline(co['uncompensated_rms_n'], color='k', ls='--', lw=1,
-               label=f"RMS of the Coriolis + quadrature force, no add-on: {co['uncompensated_rms_n']:.3g} N")
+               label=f"Coriolis + quadrature force the add-on cancels (RMS): {co['uncompensated_rms_n']:.3g} N")
     t0 = s['steady_window_s'][0]
-    if co.get('rms_steady_n'):
-        ax.axhline(co['rms_steady_n'], color='tab:red', ls=':', lw=1,
-                   label=f"steady RMS {co['rms_steady_n']:.3g} N (1/{co.get('reduction', float('nan')):.3g})")
+    if co.get('bandpassed_rms_steady_n'):
+        ax.axhline(co['bandpassed_rms_steady_n'], color='tab:red', ls=':', lw=1,
+                   label=f"steady e_B RMS {co['bandpassed_rms_steady_n']:.3g} N "
+                         f"(1/{co.get('bandpassed_reduction', float('nan')):.3g} of it)")
         ax.axvline(t0 * 1e3, color='gray', ls=':', lw=1)
     ax.set_xlabel('simulated time [ms]')
-    ax.set_ylabel('force-balance output u_C [N]')
-    ax.set_title('The add-on drives the nominal controller output u_C to zero')
-    ax.legend(loc='upper right', fontsize=8)
+    ax.set_ylabel('force [N]')
+    ax.set_title('u_C going to zero: the add-on cancels the forcing at w_x (what is left is noise)', fontsize=10)
+    ax.legend(loc='upper right', fontsize=7)
     ax.grid(alpha=0.3, which='both')
     return _save(fig, out_dir, 'fig_control_output.png')
 
@@ -906,7 +984,17 @@ def fig_allan(a: Analysis, out_dir: str) -> Optional[str]:
                   label=f"fitted -1/2 line: ARW {ad['arw_deg_per_rth']:.3g} deg/sqrt(h) "
                         f"= {ad['arw_rad_s_per_rthz']:.3g} rad/s/sqrt(Hz)")
         ax.axvspan(lo, hi, color='tab:green', alpha=0.08, lw=0)
-    elif ad.get('arw_upper_bound_rad_s_per_rthz'):
+    terms = al.get('terms')
+    if terms is not None and terms.arw:
+        tl = np.logspace(math.log10(terms.tau_range_s[0]), math.log10(terms.tau_range_s[1]), 20)
+        n_t = terms.arw * DEG_PER_RAD
+        ax.loglog(tl, n_t / np.sqrt(tl), color='tab:olive', ls='--', lw=1.2,
+                  label=f'IEEE 952 term fit, white part: N = {allan.arw_deg_per_rth(terms.arw):.3g} deg/sqrt(h)')
+        if terms.quantization:
+            q_t = terms.quantization * DEG_PER_RAD
+            ax.loglog(tl, math.sqrt(3.0) * q_t / tl, color='tab:brown', ls='--', lw=0.9,
+                      label='term fit, 1/tau part (blue / quantization-like noise)')
+    if not ad.get('arw_rad_s_per_rthz') and ad.get('arw_upper_bound_rad_s_per_rthz'):
         n = ad['arw_upper_bound_rad_s_per_rthz'] * DEG_PER_RAD
         ax.loglog(tt, n / np.sqrt(tt), color='tab:green', ls='-.', lw=1,
                   label=f"no -1/2 region: ARW < {ad['arw_upper_bound_deg_per_rth']:.3g} deg/sqrt(h) (bound)")
@@ -943,8 +1031,10 @@ def write_figures(a: Analysis, out_dir: str) -> List[str]:
 # ---------------------------------------------------------------------------
 def run_analysis(bag, params: Optional[str] = None, out_dir: Optional[str] = None,
                  namespace: Optional[str] = None, sine_hz: Optional[float] = None,
-                 settle_tau: float = 6.0, figures: bool = True, quiet: bool = False) -> Dict:
-    """Read, analyse, write figures and ``summary.json``; returns the summary (with ``figures``)."""
+                 settle_tau: float = 6.0, figures: bool = True, quiet: bool = False,
+                 return_streams: bool = False):
+    """Read, analyse, write figures and ``summary.json``; returns the summary (with ``figures``
+    and ``summary_path``), or (summary, :class:`BagStreams`) with ``return_streams``."""
     bag = str(bag)
     params_path = find_params(bag, params)
     cfg = load_config(params_path)
@@ -968,24 +1058,29 @@ def run_analysis(bag, params: Optional[str] = None, out_dir: Optional[str] = Non
         json.dump(_finite(s), f, indent=2)
         f.write('\n')
     s['summary_path'] = os.path.abspath(path)
-    return s
+    return (s, bs) if return_streams else s
 
 
-def summary_text(s: Dict) -> str:
-    lines = [f"bag {s['bag']}: {s['samples']} loop samples = {s['duration_s'] * 1e3:.3f} ms simulated, "
-             f"{sum(s['messages'].values())} messages"
-             + ('' if s.get('messages_complete') else ' (INCOMPLETE: see messages_expected)')]
+def summary_text(s: Dict, skip: Sequence[str] = ()) -> str:
+    """A few lines for the terminal; ``skip`` leaves out 'bag', 'rate', 'conventional'."""
+    lines = []
+    if 'bag' not in skip:
+        lines.append(f"bag {s['bag']}: {s['samples']} loop samples = {s['duration_s'] * 1e3:.3f} ms simulated, "
+                     f"{sum(s['messages'].values())} messages"
+                     + ('' if s.get('messages_complete') else ' (INCOMPLETE: see messages_expected)'))
     w0, w1 = s['steady_window_s']
     e = s['estimates'].get('rate_estimate')
     sig = s['analytic'].get('sigma_dps')
-    if e and e.get('mean_dps') is not None:
+    if 'rate' in skip:
+        pass
+    elif e and e.get('mean_dps') is not None:
         lines.append(f"adaptive rate, steady {w0 * 1e3:.1f}..{w1 * 1e3:.1f} ms: mean {e['mean_dps']:.4f} deg/s "
                      f"(true {e['true_mean_dps']:.4f}), std {e['std_dps'] if e['std_dps'] is not None else float('nan'):.4f} deg/s"
                      + (f" (analytic sigma {sig:.4f} deg/s at {s['analytic']['bandwidth_hz']:.1f} Hz)" if sig else ''))
     elif e:
         lines.append(f"adaptive rate: no sample in the steady window (from {w0 * 1e3:.1f} ms): run longer")
     c = s['estimates'].get('conventional/rate_estimate')
-    if c and c.get('mean_dps') is not None:
+    if c and c.get('mean_dps') is not None and 'conventional' not in skip:
         lines.append(f"conventional readout: mean {c['mean_dps']:.4f} deg/s, std "
                      f"{c['std_dps'] if c['std_dps'] is not None else float('nan'):.4f} deg/s")
     si = s.get('sine')
@@ -997,9 +1092,10 @@ def summary_text(s: Dict) -> str:
         lines.append(f"quadrature: {q['final']:.6g} rad/s vs true {q['true']:.6g} (relative error "
                      f"{q['relative_error']:.2e})" + (f", t98 {q['t98_ms']:.2f} ms" if q.get('t98_ms') else ''))
     co = s.get('control_output')
-    if co and co.get('rms_steady_n'):
-        lines.append(f"u_C: RMS {co['rms_first_cycle_n']:.3g} N in the first cycle, {co['rms_steady_n']:.3g} N steady "
-                     f"(the force it balances: {co['uncompensated_rms_n']:.3g} N RMS)")
+    if co and co.get('bandpassed_rms_steady_n'):
+        lines.append(f"u_C: band-passed RMS {co['bandpassed_rms_peak_n']:.3g} N at its peak, "
+                     f"{co['bandpassed_rms_steady_n']:.3g} N steady (forcing cancelled: {co['uncompensated_rms_n']:.3g} N "
+                     f"RMS); broadband RMS {co['rms_steady_n']:.3g} N")
     al = s.get('allan')
     if al:
         if al.get('arw_deg_per_rth'):
@@ -1014,6 +1110,10 @@ def summary_text(s: Dict) -> str:
             lines.append(f"       bias instability {'<' if al['bias_is_upper_bound'] else ''}"
                          f"{al['bias_instability_deg_per_h']:.4g} deg/h at tau {al['bias_tau_s']:.3g} s")
         p = al.get('predicted')
+        nt = al.get('noise_terms')
+        if nt and nt.get('arw_deg_per_rth'):
+            lines.append(f"       IEEE 952 term fit: N {nt['arw_deg_per_rth']:.4g} deg/sqrt(h) "
+                         f"(tau {nt['tau_range_s'][0]:.3g}..{nt['tau_range_s'][1]:.3g} s)")
         if p:
             lines.append(f"       predicted: white floor {p['arw_floor_deg_per_rth']:.3g} deg/sqrt(h), "
                          f"white-input equivalent sigma sqrt(2/a) {p['arw_white_equivalent_deg_per_rth']:.3g} deg/sqrt(h)")

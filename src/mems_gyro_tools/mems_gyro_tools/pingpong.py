@@ -1,0 +1,265 @@
+"""A bare rclpy ping-pong: the round-trip ceiling the lockstep graph is measured against.
+
+``ping`` publishes a ``geometry_msgs/PointStamped`` (like the plant's
+``proof_mass/position``), ``pong`` answers each with a
+``geometry_msgs/WrenchStamped`` (like force_balance's
+``sense/control_force``) stamped alike, and ping sends the next one only
+when the answer to the last has arrived: strict lockstep, one round trip per
+loop sample, nothing else.  QoS as the graph's loop topics: reliable,
+KEEP_ALL, volatile.
+
+Variants (so the bench can put the graph beside each):
+
+``--executor events``  ``rclpy.experimental.EventsExecutor`` pumped with
+                       ``spin_once(timeout_sec=...)`` (its ``spin()`` busy-loops)
+``--executor single``  the default ``SingleThreadedExecutor``
+``--raw``              publish CDR bytes and subscribe ``raw=True`` (what the
+                       graph's nodes do); otherwise message objects
+``--cpu N``            ``os.sched_setaffinity`` to core N (-1: not pinned)
+``--inprocess``        ping and pong as two nodes of one process on one executor
+
+Usage::
+
+    python -m mems_gyro_tools.pingpong --role pong [options] &
+    python -m mems_gyro_tools.pingpong --role ping --duration 3 [options]
+    python -m mems_gyro_tools.pingpong --inprocess --duration 3 [options]
+
+ping (or the in-process run) prints one JSON line: round trips, wall seconds
+of the measurement (after ``--warmup`` round trips), round trips per second.
+Exit codes: 0 done, 1 timeout (no peer or a lost answer).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import struct
+import sys
+import time
+from typing import Optional, Sequence
+
+PING_TOPIC = 'pingpong/position'
+PONG_TOPIC = 'pingpong/control_force'
+FRAME = 'gyro'
+
+
+class Codec:
+    """CDR (XCDR1 little endian) of a Header + n float64 message, as rclpy serialises it."""
+
+    def __init__(self, n_doubles: int, frame_id: str = FRAME):
+        raw = frame_id.encode() + b'\x00'
+        off = 12 + len(raw)
+        pad = (-off) % 8
+        self._s = struct.Struct(f'<4siII{len(raw)}s{pad}x{n_doubles}d')
+        self._raw = raw
+        self._head = struct.Struct('<iI')
+        self._vals_off = 4 + off + pad
+        self._vals = struct.Struct(f'<{n_doubles}d')
+
+    def pack(self, k: int, *values: float) -> bytes:
+        return self._s.pack(b'\x00\x01\x00\x00', 0, k, len(self._raw), self._raw, *values)
+
+    def unpack(self, data: bytes):
+        _, k = self._head.unpack_from(data, 4)
+        return k, self._vals.unpack_from(data, self._vals_off)
+
+
+def qos():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def make_executor(kind: str, context):
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
+
+
+class Pong:
+    """Answers every ping with a WrenchStamped of the same stamp; stops on the stop flag (point.z = 1)."""
+
+    def __init__(self, node, raw: bool):
+        from geometry_msgs.msg import PointStamped, WrenchStamped
+        self.node = node
+        self.raw = raw
+        self.done = False
+        self.last = time.monotonic()
+        self.answered = 0
+        self._in = Codec(3)
+        self._out = Codec(6)
+        self._msg = WrenchStamped()
+        self._msg.header.frame_id = FRAME
+        self.pub = node.create_publisher(WrenchStamped, PONG_TOPIC, qos())
+        node.create_subscription(PointStamped, PING_TOPIC, self.on_ping, qos(), raw=raw)
+
+    def on_ping(self, m) -> None:
+        self.last = time.monotonic()
+        if self.raw:
+            k, (x, y, z) = self._in.unpack(m)
+            self.pub.publish(self._out.pack(k, 0.0, -2.0 * y, 0.0, 0.0, 0.0, 0.0))
+        else:
+            k, y, z = m.header.stamp.nanosec, m.point.y, m.point.z
+            out = self._msg
+            out.header.stamp.nanosec = k
+            out.wrench.force.y = -2.0 * y
+            self.pub.publish(out)
+        self.answered += 1
+        if z == 1.0:
+            self.done = True
+
+
+class Ping:
+    """Sends ping k + 1 when the answer to ping k arrives; counts round trips."""
+
+    def __init__(self, node, raw: bool):
+        from geometry_msgs.msg import PointStamped, WrenchStamped
+        self.node = node
+        self.raw = raw
+        self.k = 0
+        self.stop_at: Optional[int] = None
+        self.done = False
+        self.last = time.monotonic()
+        self._out = Codec(3)
+        self._in = Codec(6)
+        self._msg = PointStamped()
+        self._msg.header.frame_id = FRAME
+        self.pub = node.create_publisher(PointStamped, PING_TOPIC, qos())
+        self.sub = node.create_subscription(WrenchStamped, PONG_TOPIC, self.on_pong, qos(), raw=raw)
+
+    def matched(self) -> bool:
+        return self.pub.get_subscription_count() >= 1 and self.sub.get_publisher_count() >= 1
+
+    def send(self, k: int, stop: bool = False) -> None:
+        z = 1.0 if stop else 0.0
+        if self.raw:
+            self.pub.publish(self._out.pack(k, 1e-9 * k, 2e-9, z))
+        else:
+            m = self._msg
+            m.header.stamp.nanosec = k
+            m.point.x = 1e-9 * k
+            m.point.y = 2e-9
+            m.point.z = z
+            self.pub.publish(m)
+
+    def on_pong(self, m) -> None:
+        self.last = time.monotonic()
+        if self.raw:
+            k, _ = self._in.unpack(m)
+        else:
+            k = m.header.stamp.nanosec
+        if k != self.k:
+            raise RuntimeError(f'pong answered {k}, expected {self.k}')
+        self.k = k + 1
+        if self.stop_at is not None and self.k > self.stop_at:
+            self.done = True
+            return
+        self.send(self.k, stop=self.stop_at is not None and self.k == self.stop_at)
+
+
+def _pin(cpu: int) -> None:
+    if cpu >= 0:
+        os.sched_setaffinity(0, {cpu})
+
+
+def _measure(executor, ping: Ping, warmup: int, duration: float, timeout: float, spin: float,
+             others=()) -> dict:
+    """Warm up, then count round trips for ``duration`` wall seconds; stop the pong."""
+    end = time.monotonic() + timeout
+    while not ping.matched() or any(not o() for o in others):
+        executor.spin_once(timeout_sec=spin)
+        if time.monotonic() > end:
+            raise TimeoutError('no peer matched')
+    ping.send(0)
+    while ping.k < warmup:
+        executor.spin_once(timeout_sec=spin)
+        if time.monotonic() - ping.last > timeout:
+            raise TimeoutError(f'no answer to ping {ping.k}')
+    k0, t0, e0 = ping.k, time.perf_counter(), time.time()
+    t_end = t0 + duration
+    while time.perf_counter() < t_end:
+        executor.spin_once(timeout_sec=spin)
+        if time.monotonic() - ping.last > timeout:
+            raise TimeoutError(f'no answer to ping {ping.k}')
+    k1, t1, e1 = ping.k, time.perf_counter(), time.time()
+    ping.stop_at = ping.k + 1
+    while not ping.done:
+        executor.spin_once(timeout_sec=spin)
+        if time.monotonic() - ping.last > timeout:
+            break
+    n = k1 - k0
+    return {'round_trips': n, 'wall_s': t1 - t0, 'round_trips_per_s': n / (t1 - t0) if t1 > t0 else float('nan'),
+            'start_epoch_s': e0, 'end_epoch_s': e1}
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog='pingpong', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--role', choices=('ping', 'pong'))
+    ap.add_argument('--inprocess', action='store_true', help='ping and pong as two nodes of one process')
+    ap.add_argument('--executor', choices=('events', 'single'), default='events')
+    ap.add_argument('--raw', action='store_true', help='CDR bytes (raw=True subscriptions) instead of message objects')
+    ap.add_argument('--cpu', type=int, default=-1, help='pin the process to this core (-1: no pinning)')
+    ap.add_argument('--duration', type=float, default=3.0, help='measured wall seconds (ping)')
+    ap.add_argument('--warmup', type=int, default=500, help='round trips before the measurement')
+    ap.add_argument('--timeout', type=float, default=30.0, help='wall seconds without a peer or answer')
+    ap.add_argument('--spin-timeout', type=float, default=0.05, help='spin_once(timeout_sec=...)')
+    ap.add_argument('--label', default='')
+    args, ros = ap.parse_known_args(argv)
+    if not args.inprocess and not args.role:
+        ap.error('give --role ping|pong or --inprocess')
+    _pin(args.cpu)
+    import rclpy
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(args=['pingpong', *ros], context=ctx)
+    nodes = []
+    code = 0
+    try:
+        ex = make_executor(args.executor, ctx)
+        if args.inprocess or args.role == 'pong':
+            pong_node = rclpy.create_node('pingpong_pong', context=ctx)
+            nodes.append(pong_node)
+            pong = Pong(pong_node, args.raw)
+            ex.add_node(pong_node)
+        if args.inprocess or args.role == 'ping':
+            ping_node = rclpy.create_node('pingpong_ping', context=ctx)
+            nodes.append(ping_node)
+            ping = Ping(ping_node, args.raw)
+            ex.add_node(ping_node)
+            res = _measure(ex, ping, args.warmup, args.duration, args.timeout, args.spin_timeout)
+            res.update({'executor': args.executor, 'raw': args.raw, 'cpu': args.cpu,
+                        'inprocess': args.inprocess, 'label': args.label})
+            print(json.dumps(res), flush=True)
+        else:
+            while not pong.done:
+                ex.spin_once(timeout_sec=args.spin_timeout)
+                if time.monotonic() - pong.last > args.timeout:
+                    print(f'pong: no ping for {args.timeout} s; stopping', file=sys.stderr)
+                    code = 1
+                    break
+            # let the last answer be acknowledged
+            try:
+                from rclpy.duration import Duration
+                pong.pub.wait_for_all_acked(Duration(seconds=2.0))
+            except Exception:  # pragma: no cover
+                pass
+    except (TimeoutError, RuntimeError) as exc:
+        print(f'pingpong: {exc}', file=sys.stderr)
+        code = 1
+    except KeyboardInterrupt:
+        code = 130
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        try:
+            rclpy.shutdown(context=ctx)
+        except Exception:  # pragma: no cover
+            pass
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
