@@ -4,7 +4,7 @@
 #
 # Build from the repository root (the build context is the whole workspace):
 #   docker build -f docker/Dockerfile -t mems_gyro .
-# See docker/USAGE.md.
+# See the README's Docker section.
 ARG ROS_DISTRO=kilted
 FROM ros:${ROS_DISTRO}-ros-base
 

@@ -47,7 +47,7 @@ class SOSFilter:
     def __init__(self, sections: Sequence[Section]):
         # a coefficient may also be a numpy array of shape (M,): an ensemble's
         # per-member coefficients, stepped with the same arithmetic
-        self.sections = [tuple(c if isinstance(c, np.ndarray) else float(c) for c in s) for s in sections]
+        self.sections = [tuple(c if isinstance(c, np.ndarray) and c.ndim else float(c) for c in s) for s in sections]
         self.state = [[0.0, 0.0] for _ in self.sections]
 
     def reset(self) -> None:

@@ -839,30 +839,39 @@ class Bench:
                 notes.append(f'Missed: `{key}` = {fmt(m[key])} (target {op} {fmt(t)}, spread {spread(s[key])}).')
         ks = [k for k in self.sizes.scale_ks if f'scale_{k}' in m]
         if len(ks) > 1:
-            agg = ' / '.join(f'{fmt(m[f"scale_{k}/scale_1"])}' for k in ks)
+            agg = ' / '.join(f'x{m[f"scale_{k}/scale_1"]:.2f}' for k in ks)
             busy = ' / '.join(f'{m.get(f"scale_{k}_cores_busy", float("nan")):.2f}' for k in ks)
             cpu = ' / '.join(f'{m.get(f"scale_{k}_cpu_us_per_sample", float("nan")):.0f}' for k in ks)
             kk = ' / '.join(str(k) for k in ks)
             bend = None
             for a, b in zip(ks, ks[1:]):
-                gain = m[f'scale_{b}'] / m[f'scale_{a}']
+                gain = m[f'scale_{b}/scale_1'] / m[f'scale_{a}/scale_1']   # medians of the per-round ratios
                 if gain < 0.75 * b / a:
                     bend = (a, b, gain)
                     break
-            text = (f'Scale, K = {kk}: aggregate over K = 1 {agg} (ideal {kk}); the graph keeps {busy} of the '
-                    f'{self.ncpu} cores busy and spends {cpu} us of CPU per loop sample. ')
+            ideal = ' / '.join(f'x{k / ks[0]:g}' for k in ks)
+            text = (f'Scale, K = {kk}: aggregate {agg} of K = 1 (ideal {ideal}); the graph\'s processes keep '
+                    f'{busy} of the {self.ncpu} cores busy and spend {cpu} us of CPU per loop sample. ')
+            kmax = ks[-1]
+            cpu_max = m.get(f'scale_{kmax}_cpu_us_per_sample', float('nan'))
+            if cpu_max == cpu_max and cpu_max > 0:
+                text += (f'So the machine can give at most {self.ncpu} cores / {cpu_max:.0f} us = '
+                         f'{fmt(self.ncpu * 1e6 / cpu_max)} samples/s to the graph, whatever K. ')
             if bend:
                 a, b, gain = bend
                 busy_b = m.get(f'scale_{b}_cores_busy', float('nan'))
-                text += (f'It bends between K = {a} and {b} (x{gain:.2f} for x{b / a:g} the gyros). ')
+                cpu_a = m.get(f'scale_{a}_cpu_us_per_sample', float('nan'))
+                cpu_b = m.get(f'scale_{b}_cpu_us_per_sample', float('nan'))
+                text += f'It bends between K = {a} and {b} (x{gain:.2f} for x{b / a:g} the gyros): '
                 if busy_b >= 0.8 * self.ncpu:
-                    text += ('There the processes use the whole machine: a lockstep gyro leaves its cores idle '
-                             'while its messages are in flight, and more gyros fill those gaps only until the '
-                             'cores are busy; past that they share the cores, and every sample also pays for '
-                             'more context switches, so the CPU time per sample grows.')
+                    text += ('there the processes already use the cores: one lockstep gyro leaves them idle while '
+                             'its messages are in flight, more gyros fill those gaps, and once the cores are busy '
+                             'they only share them')
+                    text += (f'; the CPU time per sample also grows ({cpu_a:.0f} -> {cpu_b:.0f} us).'
+                             if cpu_b > 1.1 * cpu_a else ' (the CPU time per sample stays about the same).')
                 else:
-                    text += (f'The graph itself keeps only {busy_b:.2f} cores busy there: the rest of the machine '
-                             f'is taken by other load (load average {self.extra.get("load_start")} .. '
+                    text += (f'the graph keeps only {busy_b:.2f} cores busy there: the rest of the machine is '
+                             f'taken by other load (load average {self.extra.get("load_start")} .. '
                              f'{self.extra.get("load_end")}), so the bend is the share of the CPU the graph gets.')
             else:
                 text += 'It does not bend within these K.'
@@ -1010,9 +1019,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument('--quick', action='store_true', help='tiny sizes, one round (a smoke test of the machinery)')
     ap.add_argument('--repeats', type=int, default=None, help='rounds (default 3)')
     ap.add_argument('--cases', default=','.join(ALL_CASES), help='comma-separated subset of ' + ','.join(ALL_CASES))
-    ap.add_argument('--json', default=None, help='also write the raw results as JSON here')
+    ap.add_argument('--json', default=None, help='write the raw results as JSON here (default: LOGS/results.json)')
+    ap.add_argument('--render', metavar='RESULTS_JSON', default=None,
+                    help='do not measure: rewrite --out from the results.json of an earlier run')
     ap.add_argument('--quiet', action='store_true')
     args = ap.parse_args(argv)
+    if args.render:
+        return render(args.render, args.out)
     sizes = QUICK if args.quick else Sizes()
     if args.repeats:
         sizes = replace(sizes, repeats=args.repeats)
@@ -1032,9 +1045,27 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     with open(args.out, 'w', encoding='utf-8') as f:
         f.write(md)
     print(f'wrote {os.path.abspath(args.out)} ({bench.extra["elapsed_s"]:.0f} s)')
-    if args.json:
-        with open(args.json, 'w', encoding='utf-8') as f:
-            json.dump({'rounds': bench.rounds, 'extra': bench.extra, 'machine': info}, f, indent=1, default=str)
+    saved = args.json or os.path.join(args.logs, 'results.json')
+    with open(saved, 'w', encoding='utf-8') as f:
+        json.dump({'rounds': bench.rounds, 'extra': bench.extra, 'machine': info, 'commands': bench.commands,
+                   'argv': argv, 'ncpu': bench.ncpu, 'cases': cases, 'sizes': sizes.__dict__, 'params': params},
+                  f, indent=1, default=str)
+    print(f'raw results in {saved} (bench --render {saved} rewrites the report from them)')
+    return 0
+
+
+def render(path: str, out: str) -> int:
+    """Rewrite the report from a results.json of an earlier run (no measuring)."""
+    with open(path, encoding='utf-8') as f:
+        r = json.load(f)
+    sz = dict(r['sizes'])
+    sz['scale_ks'] = tuple(sz['scale_ks'])
+    bench = Bench(r['params'], Sizes(**sz), os.path.dirname(path), r['cases'], quiet=True)
+    bench.rounds, bench.extra, bench.commands, bench.ncpu = r['rounds'], r['extra'], r['commands'], r['ncpu']
+    with open(out, 'w', encoding='utf-8') as f:
+        f.write(bench.markdown(r['machine'], r['argv']))
+    print(bench.print_table())
+    print(f'wrote {os.path.abspath(out)} from {path}')
     return 0
 
 
