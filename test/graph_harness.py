@@ -56,18 +56,18 @@ What it takes care of:
 from __future__ import annotations
 
 import dataclasses
-import errno
-import fcntl
 import itertools
 import os
 import re
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Callable, Iterable, Mapping, Optional, Sequence
+
+from mems_gyro_tools.ros_sandbox import (  # noqa: F401  (re-exported: SHM_DIR, shm_files_of)
+    SHM_DIR, DomainLease, _shm_in_use, cleanup_shm, lease_domain, ros_env, shm_files_of, shm_snapshot)
 
 __all__ = [
     'DOMAIN_ID_MIN', 'DOMAIN_ID_MAX', 'DomainLease', 'lease_domain_id',
@@ -86,87 +86,17 @@ DOMAIN_ID_MAX = 101          # inclusive; 0..101 is safe for Fast DDS on Linux
 _lease_counter = itertools.count()
 
 
-def _lock_dir() -> Path:
-    d = os.environ.get('MEMS_GYRO_DOMAIN_LOCK_DIR') or os.path.join(
-        tempfile.gettempdir(), 'mems_gyro_ros_domains')
-    path = Path(d)
-    path.mkdir(parents=True, exist_ok=True)
-    try:
-        path.chmod(0o1777)   # shared between users, like /tmp
-    except OSError:
-        pass
-    return path
-
-
-@dataclasses.dataclass
-class DomainLease:
-    """A ROS_DOMAIN_ID held (flock) until ``release()``."""
-
-    domain_id: int
-    _fd: Optional[int] = dataclasses.field(default=None, repr=False)
-
-    def release(self) -> None:
-        if self._fd is not None:
-            try:
-                fcntl.flock(self._fd, fcntl.LOCK_UN)
-            finally:
-                os.close(self._fd)
-                self._fd = None
-
-    def __enter__(self) -> 'DomainLease':
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release()
-
-    def __del__(self) -> None:      # pragma: no cover - safety net
-        try:
-            self.release()
-        except Exception:
-            pass
-
-
 def lease_domain_id(exclude: Iterable[int] = ()) -> DomainLease:
-    """Lease a domain ID no other cooperating process on this machine holds."""
+    """Lease a domain ID no other cooperating process on this machine holds.
+
+    The lock files are mems_gyro_tools.ros_sandbox's (the bench uses the same
+    ones), so tests and benchmarks never share a domain; the search starts at
+    an offset from the PID and a counter, so two runs rarely probe the same IDs.
+    """
     excluded = set(exclude)
-    n = DOMAIN_ID_MAX - DOMAIN_ID_MIN + 1
-    start = (os.getpid() * 7 + next(_lease_counter) * 13) % n
-    lock_dir = _lock_dir()
-    for i in range(n):
-        domain_id = DOMAIN_ID_MIN + (start + i) % n
-        if domain_id in excluded:
-            continue
-        fd = os.open(lock_dir / f'domain_{domain_id}.lock', os.O_RDWR | os.O_CREAT, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
-            os.close(fd)
-            if e.errno in (errno.EWOULDBLOCK, errno.EACCES):
-                continue
-            raise
-        os.ftruncate(fd, 0)
-        os.write(fd, f'{os.getpid()}\n'.encode())
-        return DomainLease(domain_id, fd)
-    raise RuntimeError(
-        f'no free ROS_DOMAIN_ID in {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX} '
-        f'(all locked in {lock_dir})')
-
-
-def ros_env(domain_id: int, base: Optional[Mapping[str, str]] = None,
-            **extra: str) -> dict:
-    """Environment for a node process of one test graph."""
-    env = dict(os.environ if base is None else base)
-    # ROS_LOCALHOST_ONLY is deprecated and conflicts with the discovery range.
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    env.pop('ROS_STATIC_PEERS', None)
-    env.update({
-        'ROS_DOMAIN_ID': str(domain_id),
-        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-        'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
-        'PYTHONUNBUFFERED': '1',
-    })
-    env.update(extra)
-    return env
+    ids = [i for i in range(DOMAIN_ID_MIN, DOMAIN_ID_MAX + 1) if i not in excluded]
+    start = (os.getpid() * 7 + next(_lease_counter) * 13) % len(ids)
+    return lease_domain(ids, start)
 
 
 # ---------------------------------------------------------------------------
@@ -396,122 +326,7 @@ class ProcessGroup:
 # Fast DDS shared memory
 # ---------------------------------------------------------------------------
 
-SHM_DIR = Path('/dev/shm')
-_SHM_RX = re.compile(r'^(sem\.)?(fastdds|fastrtps)_')
-
-
-def shm_snapshot() -> set[str]:
-    """Names of the Fast DDS files in /dev/shm now."""
-    try:
-        return {n for n in os.listdir(SHM_DIR) if _SHM_RX.match(n)}
-    except FileNotFoundError:
-        return set()
-
-
-def _shm_names_of_pid(pid: str, prefix: str = str(SHM_DIR) + '/') -> set[str]:
-    names: set[str] = set()
-    try:
-        with open(f'/proc/{pid}/maps', errors='replace') as f:
-            for line in f:
-                i = line.find(prefix)
-                if i >= 0:
-                    names.add(line[i + len(prefix):].rstrip('\n').removesuffix(' (deleted)'))
-    except OSError:
-        pass
-    try:
-        for fd in os.listdir(f'/proc/{pid}/fd'):
-            try:
-                target = os.readlink(f'/proc/{pid}/fd/{fd}')
-            except OSError:
-                continue
-            if target.startswith(prefix):
-                names.add(target[len(prefix):].removesuffix(' (deleted)'))
-    except OSError:
-        pass
-    return names
-
-
-def shm_files_of(pid: int) -> set[str]:
-    """/dev/shm names a live process maps or holds open."""
-    return _shm_names_of_pid(str(pid))
-
-
-def _shm_in_use() -> set[str]:
-    """/dev/shm names mapped or held open by any live process."""
-    used: set[str] = set()
-    for pid in os.listdir('/proc'):
-        if pid.isdigit():
-            used |= _shm_names_of_pid(pid)
-    return used
-
-
-def _try_flock(path: Path) -> Optional[int]:
-    """fd holding an exclusive flock on ``path``; None if another process holds
-    it (Fast DDS keeps ``<segment>_el`` flocked while the segment is alive)."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        os.close(fd)
-        return None
-    return fd
-
-
-def cleanup_shm(before: set[str]) -> list[str]:
-    """Remove the Fast DDS files created since ``before`` that no live process
-    uses any more; returns the names removed.
-
-    A file counts as used while any process maps it or holds it open, or while
-    its ``<name>_el`` lock file is flocked (Fast DDS's own liveness mark, the
-    one ``fastdds shm clean`` checks); the lock is held while removing.
-    """
-    new = shm_snapshot() - before
-    if not new:
-        return []
-    in_use = _shm_in_use()
-    removed: list[str] = []
-
-    def _unlink(name: str) -> None:
-        try:
-            (SHM_DIR / name).unlink()
-            removed.append(name)
-        except OSError:
-            pass
-
-    # segments and ports first (with their _el lock files), semaphores last
-    for name in sorted(n for n in new if not n.startswith('sem.') and not n.endswith('_el')):
-        if name in in_use:
-            continue
-        lock = SHM_DIR / f'{name}_el'
-        fd = _try_flock(lock) if lock.exists() else None
-        if lock.exists() and fd is None:
-            continue                      # a live participant holds it
-        try:
-            _unlink(name)
-            if fd is not None and f'{name}_el' in new:
-                _unlink(f'{name}_el')
-        finally:
-            if fd is not None:
-                os.close(fd)
-    for name in sorted(n for n in new if n.endswith('_el') and not n.startswith('sem.')):
-        if name in removed or name in in_use or (SHM_DIR / name[:-3]).exists():
-            continue
-        fd = _try_flock(SHM_DIR / name)
-        if fd is not None:
-            try:
-                _unlink(name)
-            finally:
-                os.close(fd)
-    # sem.fastdds_port<N>_mutex: only once its port segment is gone
-    for name in sorted(n for n in new if n.startswith('sem.')):
-        base = name[len('sem.'):].removesuffix('_mutex')
-        if name in in_use or (SHM_DIR / base).exists():
-            continue
-        _unlink(name)
-    return removed
+# shm_snapshot, shm_files_of, cleanup_shm: mems_gyro_tools.ros_sandbox (imported above)
 
 
 # ---------------------------------------------------------------------------

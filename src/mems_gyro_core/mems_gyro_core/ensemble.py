@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -39,7 +39,6 @@ from .blocks import (AdaptiveAddon, EnsembleNoiseSource, ForceBalanceController,
 from .design import LoopDesign, build_design
 from .engine import RunResult, Stream, run_loop
 from .params import ConfigError, GyroConfig
-from .units import Scales
 
 _STACKED_MODULES = ('mems_gyro_core.blocks', 'mems_gyro_core.filters')
 

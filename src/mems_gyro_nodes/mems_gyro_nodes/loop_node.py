@@ -9,6 +9,7 @@ has, and stops by itself when it has done them.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from abc import ABC, abstractmethod
 from collections import deque
@@ -191,10 +192,8 @@ class LoopNode(Node, ABC):
         """Wait until every reliable subscriber has acknowledged what was published."""
         from rclpy.duration import Duration
         for pub in [p for p, _, _ in self._required] + self._outputs:
-            try:
+            with contextlib.suppress(Exception):  # pragma: no cover - a peer that left cannot ack
                 pub.wait_for_all_acked(Duration(seconds=timeout_s))
-            except Exception:  # pragma: no cover - a peer that left cannot ack
-                pass
 
     @abstractmethod
     def process(self) -> None:

@@ -9,6 +9,7 @@ clean shutdown.  Exit codes: 0 the run completed, 1 the graph failed,
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
@@ -120,9 +121,7 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
         return EXIT_INTERRUPTED
     finally:
         for n in nodes:
-            try:
+            with contextlib.suppress(Exception):  # pragma: no cover
                 n.destroy_node()
-            except Exception:  # pragma: no cover
-                pass
         if rclpy.ok():
             rclpy.shutdown()

@@ -50,6 +50,7 @@ chirp, ramp: the estimates start from their initial values at 0).
 
 from __future__ import annotations
 
+import contextlib
 import argparse
 import json
 import math
@@ -123,15 +124,13 @@ def write_run_params(bag_dir, cfg: GyroConfig, overrides: Optional[Mapping] = No
 
 def read_run_params_source(path: str) -> Optional[str]:
     """The original params file named in a ``params.yaml`` written by :func:`write_run_params`."""
-    try:
+    with contextlib.suppress(OSError):
         with open(path, encoding='utf-8') as f:
             for line in f:
                 if line.startswith('# params_file:'):
                     return line.split(':', 1)[1].strip()
                 if not line.startswith('#'):
                     break
-    except OSError:
-        pass
     return None
 
 
@@ -1072,8 +1071,8 @@ def summary_text(s: Dict, skip: Sequence[str] = ()) -> str:
     e = s['estimates'].get('rate_estimate')
     sig = s['analytic'].get('sigma_dps')
     if 'rate' in skip:
-        pass
-    elif e and e.get('mean_dps') is not None:
+        e = None
+    if e and e.get('mean_dps') is not None:
         lines.append(f"adaptive rate, steady {w0 * 1e3:.1f}..{w1 * 1e3:.1f} ms: mean {e['mean_dps']:.4f} deg/s "
                      f"(true {e['true_mean_dps']:.4f}), std {e['std_dps'] if e['std_dps'] is not None else float('nan'):.4f} deg/s"
                      + (f" (analytic sigma {sig:.4f} deg/s at {s['analytic']['bandwidth_hz']:.1f} Hz)" if sig else ''))

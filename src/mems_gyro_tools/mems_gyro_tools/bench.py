@@ -416,15 +416,13 @@ class EnsembleBench:
 def rss_kib(pid: int) -> Tuple[Optional[int], Optional[int]]:
     """(VmRSS, VmHWM) of a live process in KiB."""
     rss = hwm = None
-    try:
+    with contextlib.suppress(OSError):
         with open(f'/proc/{pid}/status') as f:
             for line in f:
                 if line.startswith('VmRSS:'):
                     rss = int(line.split()[1])
                 elif line.startswith('VmHWM:'):
                     hwm = int(line.split()[1])
-    except OSError:
-        pass
     return rss, hwm
 
 
@@ -626,23 +624,19 @@ def verdict(name: str, value: float) -> Tuple[str, str]:
 def machine_info() -> Dict:
     info = {'nproc': os.cpu_count(), 'affinity': sorted(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity')
             else None, 'cpu_model': '', 'kernel': platform.release(), 'python': platform.python_version()}
-    try:
+    with contextlib.suppress(OSError):
         with open('/proc/cpuinfo') as f:
             for line in f:
                 if line.startswith('model name'):
                     info['cpu_model'] = line.split(':', 1)[1].strip()
                     break
-    except OSError:
-        pass
-    try:
+    with contextlib.suppress(ImportError):  # pragma: no cover
         import importlib.metadata as md
         for pkg in ('ros-rclpy', 'ros-fastdds', 'ros-rmw-fastrtps-cpp', 'numpy', 'numba'):
             try:
                 info[pkg] = md.version(pkg)
             except md.PackageNotFoundError:
                 info[pkg] = 'not installed (pip)'
-    except ImportError:  # pragma: no cover
-        pass
     try:
         info['git'] = subprocess.run(['git', 'describe', '--always', '--dirty'], capture_output=True, text=True,
                                      timeout=10).stdout.strip()

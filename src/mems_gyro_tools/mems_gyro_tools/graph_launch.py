@@ -8,6 +8,7 @@ files.  Used by ``demo`` and ``bench``; tests use their own harness.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -116,17 +117,13 @@ class GraphProcesses:
         """SIGINT every process still running, SIGKILL what is left after ``grace_s``."""
         for p in self.processes:
             if p.popen.poll() is None:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.popen.pid, signal.SIGINT)
-                except ProcessLookupError:
-                    pass
         end = time.monotonic() + grace_s
         for p in self.processes:
             try:
                 p.popen.wait(timeout=max(0.0, end - time.monotonic()))
             except subprocess.TimeoutExpired:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.popen.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
                 p.popen.wait()

@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import signal
@@ -176,18 +177,12 @@ class CliSession:
 
     # -- teardown -------------------------------------------------------
     def close(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # noqa: BLE001 - best effort at teardown
             self.executor.remove_node(self.node)
-        except Exception:  # noqa: BLE001 - best effort at teardown
-            pass
-        try:
+        with contextlib.suppress(Exception):  # noqa: BLE001
             self.executor.shutdown()
-        except Exception:  # noqa: BLE001
-            pass
-        try:
+        with contextlib.suppress(Exception):  # noqa: BLE001
             self.node.destroy_node()
-        except Exception:  # noqa: BLE001
-            pass
         if self.context.ok():
             rclpy.shutdown(context=self.context)
         for sig, handler in self._old_handlers.items():

@@ -34,6 +34,7 @@ found or a service does not answer.
 
 from __future__ import annotations
 
+import contextlib
 import argparse
 import sys
 import time
@@ -57,11 +58,9 @@ def _session(argv):
     node = session.node
     pub = getattr(node, '_parameter_event_publisher', None)
     if pub is not None:  # keep our own endpoints out of the counts
-        try:
+        with contextlib.suppress(Exception):  # noqa: BLE001 - cosmetic only
             node.destroy_publisher(pub)
             node._parameter_event_publisher = None
-        except Exception:  # noqa: BLE001 - cosmetic only
-            pass
     return session
 
 
@@ -341,15 +340,13 @@ def node_info(session, args) -> int | str:
     show('Publishers', node.get_publisher_names_and_types_by_node(name, ns))
     show('Service Servers', node.get_service_names_and_types_by_node(name, ns))
     show('Service Clients', node.get_client_names_and_types_by_node(name, ns))
-    try:
+    with contextlib.suppress(Exception):  # noqa: BLE001 - rcl_action missing in a minimal install
         from rclpy.action.graph import (
             get_action_client_names_and_types_by_node,
             get_action_server_names_and_types_by_node,
         )
         show('Action Servers', get_action_server_names_and_types_by_node(node, name, ns))
         show('Action Clients', get_action_client_names_and_types_by_node(node, name, ns))
-    except Exception:  # noqa: BLE001 - rcl_action missing in a minimal install
-        pass
     return 0
 
 

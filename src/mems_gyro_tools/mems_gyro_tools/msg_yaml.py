@@ -61,7 +61,7 @@ def message_to_ordereddict(msg, truncate_length: int | None = None) -> OrderedDi
 
 
 class _Dumper(yaml.SafeDumper):
-    pass
+    """A SafeDumper of our own, so the representers added below do not leak into yaml's."""
 
 
 def _represent_ordereddict(dumper, data):

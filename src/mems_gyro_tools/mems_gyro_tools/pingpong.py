@@ -31,6 +31,7 @@ Exit codes: 0 done, 1 timeout (no peer or a lost answer).
 
 from __future__ import annotations
 
+import contextlib
 import argparse
 import json
 import os
@@ -241,11 +242,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     code = 1
                     break
             # let the last answer be acknowledged
-            try:
+            with contextlib.suppress(Exception):  # pragma: no cover
                 from rclpy.duration import Duration
                 pong.pub.wait_for_all_acked(Duration(seconds=2.0))
-            except Exception:  # pragma: no cover
-                pass
     except (TimeoutError, RuntimeError) as exc:
         print(f'pingpong: {exc}', file=sys.stderr)
         code = 1
@@ -254,10 +253,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     finally:
         for n in nodes:
             n.destroy_node()
-        try:
+        with contextlib.suppress(Exception):  # pragma: no cover
             rclpy.shutdown(context=ctx)
-        except Exception:  # pragma: no cover
-            pass
     return code
 
 

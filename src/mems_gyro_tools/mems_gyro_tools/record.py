@@ -65,7 +65,7 @@ Python API (in-process, e.g. the graph runner)::
 
     rec = BagRecorder(node, 'out/bag', topics={'/proof_mass/position':
                                               'geometry_msgs/msg/PointStamped'})
-    ...  # spin the node with your executor (or rec.spin_once(0.1))
+    rec.spin_once(0.1)        # or spin the node with your own executor
     counts = rec.close()      # {topic: count}
 
 ``Recorder`` is the same class.
@@ -73,6 +73,7 @@ Python API (in-process, e.g. the graph runner)::
 
 from __future__ import annotations
 
+import contextlib
 import argparse
 import datetime
 import re
@@ -369,16 +370,12 @@ class BagRecorder:
     def _destroy_subscriptions(self) -> None:
         subs = [st for st in self.topics.values() if st.subscription is not None]
         for st in subs:
-            try:
+            with contextlib.suppress(Exception):  # noqa: BLE001 - node may be gone already
                 self.node.destroy_subscription(st.subscription)
-            except Exception:  # noqa: BLE001 - node may be gone already
-                pass
             st.subscription = None
         if self._clock_sub is not None:
-            try:
+            with contextlib.suppress(Exception):  # noqa: BLE001
                 self.node.destroy_subscription(self._clock_sub)
-            except Exception:  # noqa: BLE001
-                pass
             self._clock_sub = None
 
     def close(self) -> dict[str, int]:
@@ -394,11 +391,9 @@ class BagRecorder:
                 self._open_connection(st)  # listed in the bag with count 0
         self.writer.close()
         if self._executor is not None:
-            try:
+            with contextlib.suppress(Exception):  # noqa: BLE001
                 self._executor.remove_node(self.node)
                 self._executor.shutdown()
-            except Exception:  # noqa: BLE001
-                pass
             self._executor = None
         return self.counts()
 

@@ -10,6 +10,7 @@ a domain with a concurrently running test.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import os
@@ -47,10 +48,8 @@ def _lock_dir() -> Path:
     d = os.environ.get('MEMS_GYRO_DOMAIN_LOCK_DIR') or os.path.join(tempfile.gettempdir(), 'mems_gyro_ros_domains')
     path = Path(d)
     path.mkdir(parents=True, exist_ok=True)
-    try:
+    with contextlib.suppress(OSError):
         path.chmod(0o1777)
-    except OSError:
-        pass
     return path
 
 
@@ -103,15 +102,13 @@ def shm_snapshot() -> set[str]:
 
 def _shm_names_of_pid(pid: str, prefix: str = str(SHM_DIR) + '/') -> set[str]:
     names: set[str] = set()
-    try:
+    with contextlib.suppress(OSError):
         with open(f'/proc/{pid}/maps', errors='replace') as f:
             for line in f:
                 i = line.find(prefix)
                 if i >= 0:
                     names.add(line[i + len(prefix):].rstrip('\n').removesuffix(' (deleted)'))
-    except OSError:
-        pass
-    try:
+    with contextlib.suppress(OSError):
         for fd in os.listdir(f'/proc/{pid}/fd'):
             try:
                 target = os.readlink(f'/proc/{pid}/fd/{fd}')
@@ -119,8 +116,6 @@ def _shm_names_of_pid(pid: str, prefix: str = str(SHM_DIR) + '/') -> set[str]:
                 continue
             if target.startswith(prefix):
                 names.add(target[len(prefix):].removesuffix(' (deleted)'))
-    except OSError:
-        pass
     return names
 
 
@@ -168,11 +163,9 @@ def cleanup_shm(before: set[str]) -> list[str]:
     removed: list[str] = []
 
     def _unlink(name: str) -> None:
-        try:
+        with contextlib.suppress(OSError):
             (SHM_DIR / name).unlink()
             removed.append(name)
-        except OSError:
-            pass
 
     # segments and ports first (with their _el lock files), semaphores last
     for name in sorted(n for n in new if not n.startswith('sem.') and not n.endswith('_el')):

@@ -7,7 +7,6 @@ A module with a unique name: several conftest.py exist in the workspace, so
 from __future__ import annotations
 
 import dataclasses
-import os
 import subprocess
 import sys
 import time
