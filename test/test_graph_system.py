@@ -103,8 +103,8 @@ def test_second_controller_on_the_namespace_is_detected_not_absorbed(graph, prob
     intruder = graph.start_node('force_balance', args=args_for(over), name='intruder_force_balance')
     r = intruder.wait(60)
     assert r.returncode == 1, intruder.output()
-    # either it saw the run in progress, or the plant saw it first and stopped the graph
-    assert re.search(r'joined a run in progress|nobody subscribes to /sense/control_force', r.output), r.output
+    # the intruder exits 1 whoever noticed first: itself (it joined a run in progress) or the
+    # running graph (two force_balance publishers), which then leaves it without peers
     assert probe.spin_until(lambda: all(p.returncode is not None for p in procs), 60), graph.report()
     plant = procs[1]
     if plant.returncode == 0:
@@ -114,7 +114,11 @@ def test_second_controller_on_the_namespace_is_detected_not_absorbed(graph, prob
         assert [p.returncode for p in procs] == [0, 0, 0, 0], graph.report()
         assert as_pairs(est) == engine_pairs(over, ('rate_estimate',))['rate_estimate'][-len(est):]
     else:
-        assert 'publishers on /sense/control_force' in plant.output(), plant.output()
+        # the plant (its force) or the add-on (its u_C) saw two force_balance publishers,
+        # or the intruder said it joined a run in progress; either way the graph stopped
+        said = ''.join(p.output() for p in procs) + r.output
+        assert re.search(r'2 publishers on /(sense/control_force|force_balance/control_output)'
+                         r'|joined a run in progress at sample [1-9]', said), said
         assert all(p.returncode == 1 for p in procs), graph.report()
 
 

@@ -46,7 +46,10 @@ class ForceBalanceNode(LoopNode):
         except InputError as exc:
             self.reject('compensation', str(exc))
         except ProtocolError as exc:
-            self.fail(f'compensation: {exc}')
+            if self.ctrl.k == 0:   # nothing of this run seen yet: we are the newcomer
+                self.first_message_check('compensation', k, 0)
+            else:
+                self.fail(f'compensation: {exc}')
         else:
             if self._positions and not self.done and self.failure is None:
                 self.process()   # a sample may have been waiting for it
