@@ -54,6 +54,7 @@
     wait_for_observers: 0
     frame_id: gyro
     cpu: -1
+    intra_process: true                 # gyro_composed: loop messages handed over in the process (and published)
     scenario:
       components: [step]
       sample_rate_hz: 100000.0

@@ -8,6 +8,7 @@ from typing import Dict, List, Mapping, Sequence, Tuple
 
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
@@ -29,7 +30,7 @@ def args_for(overrides: Mapping[str, object], namespace: str = '') -> List[str]:
 
 
 LOOP_TOPICS = {'/clock': Clock, 'rate_input': Vector3Stamped, 'proof_mass/position': PointStamped,
-               'sense/control_force': WrenchStamped, 'force_balance/control_output': WrenchStamped,
+               'sense/control_force': WrenchStamped, 'force_balance/control_output': JointState,
                'compensation': Vector3Stamped}
 GLANCE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                     durability=DurabilityPolicy.VOLATILE)

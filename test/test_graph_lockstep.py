@@ -6,8 +6,9 @@ import math
 
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
-from graph_cases import KEEP_ALL, OUTPUTS, collect, engine_pairs, run_and_collect, start_graph
+from graph_cases import R1, KEEP_ALL, OUTPUTS, collect, engine_pairs, run_and_collect, start_graph
 
 QUIET = {'noise.enabled': False, 'duration_s': 0.005}
 NOISY = {'noise.enabled': True, 'duration_s': 0.004}
@@ -29,6 +30,28 @@ def test_composed_runner_gives_the_same_messages_as_four_processes(graph, make_p
     one, _ = run_and_collect(graph, make_probe, NOISY, composed=True)
     assert four == one
     assert four == engine_pairs(NOISY)
+    # the composed runner hands loop messages over in the process by default; through DDS, the same
+    dds, procs = run_and_collect(graph, make_probe, {**NOISY, 'intra_process': False}, composed=True)
+    assert dds == one
+
+
+def test_composed_runner_publishes_every_loop_message_for_observers(graph, probe):
+    """In-process hand-over does not hide the loop: an observer sees each message once, equal to the engine's."""
+    over = {**QUIET, 'duration_s': 0.001}
+    pos = probe.subscribe(PointStamped, 'proof_mass/position', KEEP_ALL)
+    force = probe.subscribe(WrenchStamped, 'sense/control_force', KEEP_ALL)
+    uc = probe.subscribe(JointState, 'force_balance/control_output', KEEP_ALL)
+    collect(probe, ('rate_input', 'compensation') + OUTPUTS)
+    procs = start_graph(graph, over, composed=True)
+    assert probe.spin_until(lambda: all(p.returncode is not None for p in procs), 60), procs[0].output()
+    probe.spin_for(0.5)
+    assert procs[0].returncode == 0, procs[0].output()
+    from mems_gyro_core import engine
+    from mems_gyro_core.params import load_config
+    ref = engine.run(load_config(R1, overrides=over), trace=True, trace_every=1)
+    n = ref.samples
+    assert len(pos) == len(force) == n
+    assert [v for m in uc for v in m.effort] == [float(v) for v in ref.traces['u_c']]
 
 
 def test_same_seed_same_messages_other_seed_other_noise(graph, make_probe):
@@ -45,7 +68,7 @@ def test_clock_is_monotonic_and_every_sample_is_published_once(graph, probe):
     over = {**QUIET, 'duration_s': 0.002}
     pos = probe.subscribe(PointStamped, 'proof_mass/position', KEEP_ALL)
     force = probe.subscribe(WrenchStamped, 'sense/control_force', KEEP_ALL)
-    uc = probe.subscribe(WrenchStamped, 'force_balance/control_output', KEEP_ALL)
+    uc = probe.subscribe(JointState, 'force_balance/control_output', KEEP_ALL)
     clock = probe.subscribe(Clock, '/clock', KEEP_ALL)
     collect(probe, ('rate_input', 'compensation') + OUTPUTS)
     from mems_gyro_core.timebase import Timebase
@@ -56,11 +79,20 @@ def test_clock_is_monotonic_and_every_sample_is_published_once(graph, probe):
     assert [p.returncode for p in procs] == [0, 0, 0, 0], '\n'.join(p.output() for p in procs)
     tb = Timebase(64, 18970.186040016306)
     n = tb.samples_in(0.002)
-    for name, msgs in (('position', pos), ('force', force), ('u_C', uc)):
+    for name, msgs in (('position', pos), ('force', force)):
         idx = [tb.index_from_ns(s) for s, _ in as_pairs_point(msgs)]
         assert idx == list(range(n)), name           # one per sample, no gap, no duplicate
         stamps = [s for s, _ in as_pairs_point(msgs)]
         assert stamps == [tb.stamp_ns(k) for k in range(n)], name   # stamps from the index
+    # u_C: one block per add-on block (64 samples), stamped with its first sample; the last may be short
+    starts = list(range(0, n, 64))
+    assert [s for s, _ in as_pairs_point(uc)] == [tb.stamp_ns(k) for k in starts]
+    assert [len(m.effort) for m in uc] == [min(64, n - k) for k in starts]
+    assert all(not m.name and not m.position and not m.velocity for m in uc)
+    from mems_gyro_core import engine
+    from mems_gyro_core.params import load_config
+    ref = engine.run(load_config(R1, overrides=over), trace=True, trace_every=1)
+    assert [v for m in uc for v in m.effort] == [float(v) for v in ref.traces['u_c']]   # the same u_C, bit for bit
     ck = [c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clock]
     assert ck == sorted(ck) and len(set(ck)) == len(ck)
     assert ck[0] == 0 and ck[-1] == tb.stamp_ns(n)

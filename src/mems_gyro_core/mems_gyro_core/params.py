@@ -129,6 +129,9 @@ SCHEMA: Tuple[ParamSpec, ...] = (
        'before sample 0, wait until this many observers (recorders, probes) subscribe to every topic '
        'the node publishes, besides its loop peer', 0, 1000),
     _s('frame_id', 'gyro', 'frame_id of every stamped message (the gyro frame; z is the sensed axis)'),
+    _b('intra_process', True,
+       'gyro_composed only: hand each loop message straight to the node that consumes it in the process '
+       '(it is still published for observers); false: every loop message goes through DDS'),
     _i('cpu', -1, "pin the node's process to this CPU core, -1: no pinning (strict lockstep runs fastest with "
        'plant and force_balance on one core, the add-on on another)', -1, 1023),
     # ---- scenario ---------------------------------------------------------------
@@ -258,6 +261,7 @@ class GyroConfig:
     wait_for_observers: int
     frame_id: str
     cpu: int
+    intra_process: bool = True
     source: str = ''
     flat: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
@@ -435,6 +439,7 @@ def config_from_flat(flat: Mapping[str, Any], source: str = '') -> GyroConfig:
         wait_for_observers=v['wait_for_observers'],
         frame_id=v['frame_id'],
         cpu=v['cpu'],
+        intra_process=v['intra_process'],
         source=source,
         flat={k: flat[k] for k in flat if k in SCHEMA_BY_NAME},
     )

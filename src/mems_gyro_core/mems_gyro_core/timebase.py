@@ -26,15 +26,19 @@ class Timebase:
     def period_s(self) -> float:
         return 1.0 / self.sample_rate_hz
 
+    def __post_init__(self) -> None:
+        # called for every loop message of every node: the period is computed once (the same float)
+        object.__setattr__(self, '_period_ns', 1e9 / self.sample_rate_hz)
+
     @property
     def period_ns(self) -> float:
-        return 1e9 / self.sample_rate_hz
+        return self._period_ns
 
     def stamp_ns(self, k: int) -> int:
-        return int(round(k * self.period_ns))
+        return int(round(k * self._period_ns))
 
     def index_from_ns(self, ns: int) -> int:
-        return int(round(ns / self.period_ns))
+        return int(round(ns / self._period_ns))
 
     def time_s(self, k: int) -> float:
         return k * self.period_s

@@ -1,22 +1,24 @@
 """adaptive_addon: band-pass and parameter adaptation on u_C, off the per-sample critical path.
 
-Consumes ``force_balance/control_output`` as it arrives and, at the end of
-every block, publishes the ``compensation`` (theta_hat and the sample it
-applies from, ``staleness_blocks`` later); the estimates go out at the
-output rate.
+Consumes the blocks of u_C on ``force_balance/control_output`` as they
+arrive and, at the end of every block, publishes the ``compensation``
+(theta_hat and the sample it applies from, ``staleness_blocks`` later); the
+estimates go out at the output rate, stamped with their own samples.
 """
 
 from __future__ import annotations
 
 import math
+import struct
 
-from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import Vector3Stamped
+from sensor_msgs.msg import JointState
 
 from mems_gyro_core.blocks import AdaptiveAddon
 
 from .loop_node import LoopNode
 from .messages import LOOP_QOS
-from .wire import VECTOR_DOUBLES, WRENCH_DOUBLES, StampedCodec
+from .wire import VECTOR_DOUBLES, JointStateBlockCodec, StampedCodec
 from . import runner
 
 
@@ -31,8 +33,8 @@ class AdaptiveAddonNode(LoopNode):
         self._comp_pub = self.loop_publisher(Vector3Stamped, 'compensation', LOOP_QOS, 'force_balance')
         self._rate_pub = self.output_publisher(Vector3Stamped, 'rate_estimate')
         self._quad_pub = self.output_publisher(Vector3Stamped, 'quadrature_estimate')
-        self._ucs = self.queued_subscription(WrenchStamped, 'force_balance/control_output', LOOP_QOS)
-        self._wrench = StampedCodec(self._frame, WRENCH_DOUBLES)
+        self._ucs = self.queued_subscription(JointState, 'force_balance/control_output', LOOP_QOS)
+        self._block = JointStateBlockCodec(self._frame)
         self._vector = StampedCodec(self._frame, VECTOR_DOUBLES)
         self._check_every = self.cfg.clock_period_samples
 
@@ -44,25 +46,35 @@ class AdaptiveAddonNode(LoopNode):
         tb = self.timebase
         a = self.addon
         vector = self._vector.pack
+        ce = self._check_every
         while self._ucs:
-            ts, v = self._wrench.unpack(self._ucs.popleft())
-            k = tb.index_from_ns(ts)
-            if k != a.k:
-                return self.first_message_check('force_balance/control_output', k, a.k)
-            u = v[1]
-            if not math.isfinite(u):
-                self.reject('force_balance/control_output', f'non-finite u_C {u} at sample {k}')
+            try:
+                ts, block = self._block.unpack(self._ucs.popleft())
+            except (ValueError, IndexError, struct.error) as exc:
+                self.reject('force_balance/control_output', f'not a u_C block: {exc}')
                 continue
-            comp = a.step(k, u)
-            if comp is not None and comp.applies_from < self.n_samples:
-                send(self._comp_pub, vector(tb.stamp_ns(comp.applies_from), comp.rate_rad_s,
-                                              comp.quadrature_rad_s, 0.0))
-            est = a.estimate
-            if est is not None:
-                send(self._rate_pub, vector(ts, 0.0, 0.0, est[0]))
-                send(self._quad_pub, vector(ts, 0.0, 0.0, est[1]))
+            k0 = tb.index_from_ns(ts)
+            if k0 != a.k:
+                return self.first_message_check('force_balance/control_output', k0, a.k)
+            bad = [u for u in block if not math.isfinite(u)]
+            if bad or k0 + len(block) > self.n_samples:
+                why = f'{len(bad)} non-finite value(s), e.g. {bad[0]}' if bad else \
+                    f'{len(block)} samples from {k0} run past the last sample {self.n_samples - 1}'
+                self.reject('force_balance/control_output', f'u_C block at sample {k0}: {why}')
+                continue
+            for u in block:
+                k = a.k
+                comp = a.step(k, u)
+                if comp is not None and comp.applies_from < self.n_samples:
+                    send(self._comp_pub, vector(tb.stamp_ns(comp.applies_from), comp.rate_rad_s,
+                                                  comp.quadrature_rad_s, 0.0))
+                est = a.estimate
+                if est is not None:
+                    ts_k = tb.stamp_ns(k)
+                    send(self._rate_pub, vector(ts_k, 0.0, 0.0, est[0]))
+                    send(self._quad_pub, vector(ts_k, 0.0, 0.0, est[1]))
             self.progressed()
-            if a.k % self._check_every == 0 and not (
+            if a.k // ce != k0 // ce and not (
                     self.check_single_publisher('force_balance/control_output', 'force_balance')
                     and self.check_single_publisher('compensation', 'adaptive_addon')):
                 return

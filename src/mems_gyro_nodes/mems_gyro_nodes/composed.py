@@ -2,22 +2,30 @@
 
 The same node classes on one executor: the same topics (introspection and
 recording see no difference) and the same messages, bit for bit, as the
-four-process graph; faster, because a loop round trip stays in one process.
+four-process graph.  The loop messages between them are handed over in the
+process (:mod:`mems_gyro_nodes.in_process`) and published as well; with
+``intra_process: false`` they go through DDS, as between processes.
 """
 
 from __future__ import annotations
 
 from .adaptive_addon_node import AdaptiveAddonNode
 from .force_balance_node import ForceBalanceNode
+from .in_process import InProcessLink
 from .plant_node import PlantNode
 from .scenario_node import ScenarioNode
 from . import runner
 
+#: what the four nodes send each other; relative names, resolved in the gyro's namespace
+LINKED_TOPICS = ('clock', 'rate_input', 'proof_mass/position', 'sense/control_force',
+                 'force_balance/control_output', 'compensation')
+
 
 def build_graph():
-    nodes = [ScenarioNode(), PlantNode(), ForceBalanceNode()]
+    link = InProcessLink(LINKED_TOPICS)
+    nodes = [ScenarioNode(link=link), PlantNode(link=link), ForceBalanceNode(link=link)]
     if nodes[1].cfg.addon.enabled:
-        nodes.append(AdaptiveAddonNode())
+        nodes.append(AdaptiveAddonNode(link=link))
     return nodes
 
 

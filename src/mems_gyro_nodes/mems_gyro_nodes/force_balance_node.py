@@ -1,22 +1,27 @@
 """force_balance: the inner loop C(z), the compensation u = u_C - f_hat, the conventional readout.
 
 For each ``proof_mass/position`` sample it publishes the force to hold
-(``sense/control_force``) and u_C (``force_balance/control_output``); the
-add-on's ``compensation`` messages set theta_hat from the sample they name.
-It waits for a compensation only when one is due and late, never guesses.
+(``sense/control_force``); u_C goes out on ``force_balance/control_output``
+once per add-on block (``addon.block_samples`` samples, the last block of a
+run possibly shorter), which is all the add-on needs before it can answer.
+The add-on's ``compensation`` messages set theta_hat from the sample they
+name.  It waits for a compensation only when one is due and late, never
+guesses.
 """
 
 from __future__ import annotations
 
 import math
+from array import array
 
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
+from sensor_msgs.msg import JointState
 
 from mems_gyro_core.blocks import Compensation, ForceBalanceController, InputError, ProtocolError
 
 from .loop_node import LoopNode
 from .messages import LOOP_QOS
-from .wire import POINT_DOUBLES, VECTOR_DOUBLES, WRENCH_DOUBLES, StampedCodec
+from .wire import POINT_DOUBLES, VECTOR_DOUBLES, WRENCH_DOUBLES, JointStateBlockCodec, StampedCodec
 from . import runner
 
 
@@ -26,17 +31,21 @@ class ForceBalanceNode(LoopNode):
         self.ctrl = ForceBalanceController(self.design)
         addon = self.cfg.addon.enabled
         self._force_pub = self.loop_publisher(WrenchStamped, 'sense/control_force', LOOP_QOS, 'plant')
-        self._uc_pub = self.loop_publisher(WrenchStamped, 'force_balance/control_output', LOOP_QOS,
+        self._uc_pub = self.loop_publisher(JointState, 'force_balance/control_output', LOOP_QOS,
                                            'adaptive_addon' if addon else None)
         self._rate_pub = self.output_publisher(Vector3Stamped, 'conventional/rate_estimate')
         self._quad_pub = self.output_publisher(Vector3Stamped, 'conventional/quadrature_estimate')
         self._positions = self.queued_subscription(PointStamped, 'proof_mass/position', LOOP_QOS)
         if addon:
-            self.create_subscription(Vector3Stamped, 'compensation', self._on_compensation, LOOP_QOS, raw=True)
+            self.loop_subscription(Vector3Stamped, 'compensation', self._on_compensation, LOOP_QOS)
         self._check_every = self.cfg.clock_period_samples
         self._point = StampedCodec(self._frame, POINT_DOUBLES)
         self._wrench = StampedCodec(self._frame, WRENCH_DOUBLES)
         self._vector = StampedCodec(self._frame, VECTOR_DOUBLES)
+        self._block = JointStateBlockCodec(self._frame)
+        self._block_samples = self.design.block_samples
+        self._uc = array('d')
+        self._uc_stamp = 0
 
     def _on_compensation(self, data: bytes) -> None:
         ts, v = self._vector.unpack(data)
@@ -51,8 +60,8 @@ class ForceBalanceNode(LoopNode):
             else:
                 self.fail(f'compensation: {exc}')
         else:
-            if self._positions and not self.done and self.failure is None:
-                self.process()   # a sample may have been waiting for it
+            if self._positions:
+                self.wake()   # a sample may have been waiting for it
 
     def process(self) -> None:
         send = self.send
@@ -77,7 +86,13 @@ class ForceBalanceNode(LoopNode):
                 continue
             force, uc = ctrl.step(k, y)
             send(self._force_pub, wrench(ts, 0.0, force, 0.0, 0.0, 0.0, 0.0))
-            send(self._uc_pub, wrench(ts, 0.0, uc, 0.0, 0.0, 0.0, 0.0))
+            block = self._uc
+            if not block:
+                self._uc_stamp = ts
+            block.append(uc)
+            if ctrl.k % self._block_samples == 0 or ctrl.k >= self.n_samples:
+                send(self._uc_pub, self._block.pack(self._uc_stamp, block))
+                del block[:]
             conv = ctrl.conventional
             if conv is not None:
                 send(self._rate_pub, self._vector.pack(ts, 0.0, 0.0, conv[0]))

@@ -35,7 +35,9 @@ class LoopNode(Node, ABC):
     #: whether the node follows /clock (the plant owns time and does not)
     SIM_TIME = True
 
-    def __init__(self, name: str, **kwargs):
+    def __init__(self, name: str, link=None, **kwargs):
+        """``link``: an :class:`~mems_gyro_nodes.in_process.InProcessLink` shared with the other
+        nodes of this process (the composed runner), used unless ``intra_process`` is false."""
         super().__init__(name, **kwargs)
         if self.SIM_TIME and 'use_sim_time' not in getattr(self, '_parameter_overrides', {}):
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
@@ -54,11 +56,16 @@ class LoopNode(Node, ABC):
         self._started = None
         self.waiting_for = 'start'
         self._frame = self.cfg.frame_id
+        self.link = link if (link is not None and self.cfg.intra_process) else None
+        self._topic_names: Dict[object, str] = {}
 
     # -- set-up helpers ------------------------------------------------------
     def loop_publisher(self, msg_type, topic: str, qos, peer: Optional[str]):
         """A publisher that must reach ``peer`` (and the observers) before the node starts."""
         pub = self.create_publisher(msg_type, topic, qos)
+        self._topic_names[pub] = pub.topic_name   # resolved once: the property costs ~1.5 us per call
+        if peer and self.link is not None and self.link.carries(topic):
+            peer = None          # handed over in the process: the peer need not subscribe through DDS
         n = (1 if peer else 0) + self.cfg.wait_for_observers
         if n:
             self._required.append((pub, n, ' + '.join(([peer] if peer else []) +
@@ -74,13 +81,29 @@ class LoopNode(Node, ABC):
         event per message: the node reacts to what arrived, nothing polls.
         """
         q: deque = deque()
+        wake = self.wake
 
         def on_message(data: bytes) -> None:
             q.append(data)
-            if not self.done and self.failure is None:
-                self.process()
-        self.create_subscription(msg_type, topic, on_message, qos, raw=True)
+            wake()
+        self.loop_subscription(msg_type, topic, on_message, qos)
         return q
+
+    def loop_subscription(self, msg_type, topic: str, callback, qos) -> None:
+        """``callback(bytes)`` for every message: from the in-process link when it carries the topic, else DDS."""
+        if self.link is not None and self.link.carries(topic):
+            self.link.subscribe(self.resolve_topic_name(topic), callback)
+        else:
+            self.create_subscription(msg_type, topic, callback, qos, raw=True)
+
+    def wake(self) -> None:
+        """A message arrived: run :meth:`process` now, or (in-process link) when the link drains."""
+        if self.done or self.failure is not None:
+            return
+        if self.link is not None:
+            self.link.schedule(self)
+        else:
+            self.process()
 
     def output_publisher(self, msg_type, topic: str, qos=OUTPUT_QOS):
         return self.loop_publisher(msg_type, topic, qos, None)
@@ -96,18 +119,23 @@ class LoopNode(Node, ABC):
         try:
             pub.publish(data)
         except Exception as first:  # rclpy raises RCLError('... cannot publish data')
-            deadline = time.monotonic() + self.cfg.loop_timeout_s
-            self.get_logger().warning(f'{pub.topic_name}: a subscriber is not keeping up ({first}); '
-                                      'waiting for it (back-pressure)', throttle_duration_sec=5.0)
-            while True:
-                try:
-                    pub.publish(data)
-                    return
-                except Exception as exc:
-                    if time.monotonic() > deadline:
-                        self.fail(f'{pub.topic_name}: could not publish for {self.cfg.loop_timeout_s} s: {exc} '
-                                  '(a reliable subscriber stopped reading: a stuck recorder or probe?)')
-                        raise
+            self._publish_under_back_pressure(pub, data, first)
+        if self.link is not None:
+            self.link.deliver(self._topic_names[pub], data)
+
+    def _publish_under_back_pressure(self, pub, data: bytes, first: Exception) -> None:
+        deadline = time.monotonic() + self.cfg.loop_timeout_s
+        self.get_logger().warning(f'{pub.topic_name}: a subscriber is not keeping up ({first}); '
+                                  'waiting for it (back-pressure)', throttle_duration_sec=5.0)
+        while True:
+            try:
+                pub.publish(data)
+                return
+            except Exception as exc:
+                if time.monotonic() > deadline:
+                    self.fail(f'{pub.topic_name}: could not publish for {self.cfg.loop_timeout_s} s: {exc} '
+                              '(a reliable subscriber stopped reading: a stuck recorder or probe?)')
+                    raise
 
     def check_single_publisher(self, topic: str, role: str) -> bool:
         """Fail when a second node publishes a loop topic this node consumes."""

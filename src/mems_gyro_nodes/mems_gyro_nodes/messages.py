@@ -11,6 +11,7 @@ from __future__ import annotations
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 # Loop topics: reliable and KEEP_ALL, so nothing in the loop is ever dropped
 # (a writer blocks rather than overwrite); volatile, so a stale process's
@@ -30,7 +31,7 @@ TOPICS = {
     'rate_input': (Vector3Stamped, LOOP_QOS, 'scenario'),
     'proof_mass/position': (PointStamped, LOOP_QOS, 'plant'),
     'sense/control_force': (WrenchStamped, LOOP_QOS, 'force_balance'),
-    'force_balance/control_output': (WrenchStamped, LOOP_QOS, 'force_balance'),
+    'force_balance/control_output': (JointState, LOOP_QOS, 'force_balance'),   # u_C, a block per message
     'compensation': (Vector3Stamped, LOOP_QOS, 'adaptive_addon'),
     'rate_estimate': (Vector3Stamped, OUTPUT_QOS, 'adaptive_addon'),
     'quadrature_estimate': (Vector3Stamped, OUTPUT_QOS, 'adaptive_addon'),

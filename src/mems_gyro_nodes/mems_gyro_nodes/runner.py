@@ -39,9 +39,12 @@ def spin_nodes(nodes: Sequence, executor, spin_timeout_s: float = 0.05) -> int:
         executor.add_node(n)
     next_check = time.monotonic() + 0.5
     starting = list(nodes)
+    link = next((n.link for n in nodes if getattr(n, 'link', None) is not None), None)
     while True:
         try:
-            executor.spin_once(timeout_sec=spin_timeout_s)
+            executor.spin_once(timeout_sec=0.0 if link is not None and link.pending else spin_timeout_s)
+            if link is not None:
+                link.drain()
         except (KeyboardInterrupt, ExternalShutdownException):
             raise
         except Exception as exc:  # a publish that timed out, a bug in a callback: stop, say why
@@ -91,9 +94,27 @@ def pin_cpu(nodes: Sequence) -> None:
         cpus = {nodes[0].cfg.cpu}
     if cpus:
         try:
-            os.sched_setaffinity(0, cpus)
+            pin_process(cpus)
         except OSError as exc:
             nodes[0].get_logger().warning(f'cannot pin to cores {sorted(cpus)}: {exc}')
+
+
+def pin_process(cpus) -> None:
+    """Pin every thread of this process, not only the calling one.
+
+    ``sched_setaffinity(0, ...)`` moves the calling thread alone; the DDS
+    threads (shared-memory receivers, events) exist by the time the
+    parameters are read, and each message passes through one of them on its
+    way to the executor.  Left on the other core, every hand-off is a
+    cross-core wake-up, which is what pinning was meant to remove.
+    """
+    try:
+        tids = [int(t) for t in os.listdir('/proc/self/task')]
+    except OSError:  # pragma: no cover - no procfs: the calling thread only
+        tids = [0]
+    for tid in tids:
+        with contextlib.suppress(ProcessLookupError):  # a thread that just ended
+            os.sched_setaffinity(tid, cpus)
 
 
 def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None) -> int:

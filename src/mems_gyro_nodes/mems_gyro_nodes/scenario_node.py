@@ -25,7 +25,7 @@ class ScenarioNode(LoopNode):
         super().__init__('scenario', **kwargs)
         self.sampler = ScenarioSampler(self.cfg)
         self._pub = self.loop_publisher(Vector3Stamped, 'rate_input', LOOP_QOS, 'plant')
-        self.create_subscription(Clock, 'clock', self._on_clock, CLOCK_QOS, raw=True)
+        self.loop_subscription(Clock, 'clock', self._on_clock, CLOCK_QOS)
         self._clock_ns = 0
         self._lead_ns = int(round(self.cfg.scenario.lead_s * 1e9))
         last = max(self.n_samples - 1, 0)
@@ -38,8 +38,7 @@ class ScenarioNode(LoopNode):
         if ns > self._clock_ns:
             self._clock_ns = ns
             self.progressed()
-            if not self.done and self.failure is None:
-                self.process()
+            self.wake()
 
     def process(self) -> None:
         send = self.send

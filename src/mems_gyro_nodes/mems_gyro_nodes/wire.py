@@ -17,6 +17,7 @@ to an 8-byte boundary of the payload, then the float64 fields.
 from __future__ import annotations
 
 import struct
+from array import array
 from typing import Tuple
 
 _LE = b'\x00\x01\x00\x00'
@@ -71,3 +72,53 @@ def unpack_clock(data: bytes) -> int:
 POINT_DOUBLES = 3    # geometry_msgs/PointStamped: point x y z
 WRENCH_DOUBLES = 6   # geometry_msgs/WrenchStamped: force x y z, torque x y z
 VECTOR_DOUBLES = 3   # geometry_msgs/Vector3Stamped: vector x y z
+
+
+class JointStateBlockCodec:
+    """``sensor_msgs/JointState`` carrying a block of one signal's samples in ``effort``.
+
+    ``force_balance/control_output`` sends u_C one drive cycle at a time:
+    a reliable write costs tens of microseconds whatever its size, so one
+    write per block instead of one per sample takes it off the loop's
+    critical core.  The header stamp is the block's first sample; ``name``,
+    ``position`` and ``velocity`` are empty.  Layout after the header
+    (XCDR1, offsets from the payload start): four uint32 sequence lengths
+    (name, position, velocity, effort), padding to 8, the float64 values.
+    """
+
+    def __init__(self, frame_id: str):
+        raw = frame_id.encode('utf-8') + b'\x00'
+        off = 12 + len(raw)
+        off += (-off) % 4
+        self._frame = raw
+        self._pad_head = off - 12 - len(raw)
+        off += 16                       # name, position, velocity, effort lengths
+        self._pad_data = (-off) % 8
+        self._head = struct.Struct(f'<4siII{len(raw)}s{self._pad_head}xIIII{self._pad_data}x')
+
+    def pack(self, stamp_ns: int, values) -> bytes:
+        """``values``: a sequence of floats (an ``array('d')`` is packed without conversion)."""
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        n = len(values)
+        head = self._head.pack(_LE, sec, nsec, len(self._frame), self._frame, 0, 0, 0, n)
+        if not isinstance(values, array) or values.typecode != 'd':
+            values = array('d', values)
+        return head + values.tobytes()
+
+    @staticmethod
+    def unpack(data: bytes) -> Tuple[int, Tuple[float, ...]]:
+        """(stamp ns of the first sample, effort values) of any JointState with empty name/position/velocity."""
+        big = data[1] == 0
+        e = '>' if big else '<'
+        sec, nsec, n = struct.unpack_from(e + 'iII', data, 4)
+        off = 16 + n
+        off += (-(off - 4)) % 4
+        for what in ('name', 'position', 'velocity'):
+            (c,) = struct.unpack_from(e + 'I', data, off)
+            if c:
+                raise ValueError(f'a JointState with {c} {what} entries: a block of samples has only effort')
+            off += 4
+        (m,) = struct.unpack_from(e + 'I', data, off)
+        off += 4
+        off += (-(off - 4)) % 8
+        return sec * 1_000_000_000 + nsec, struct.unpack_from(f'{e}{m}d', data, off)

@@ -49,3 +49,33 @@ def test_clock_codec():
     c.clock.sec, c.clock.nanosec = 12, 345
     assert pack_clock(12_000_000_345) == serialize_message(c)
     assert unpack_clock(serialize_message(c)) == 12_000_000_345
+
+
+@pytest.mark.parametrize('frame', ['', 'g', 'gy', 'gyr', 'gyro', 'gyro_frame', 'a/b/c/d/e/f/g'])
+def test_jointstate_block_codec_matches_rclpy_serialization(frame):
+    """u_C blocks: any length (0, 1, odd, a drive cycle), any frame_id, both ways."""
+    from array import array
+
+    from sensor_msgs.msg import JointState
+
+    from mems_gyro_nodes.wire import JointStateBlockCodec
+    rng = random.Random(len(frame))
+    for n in (0, 1, 3, 64, 257):
+        ns = rng.randrange(0, 10 ** 13)
+        v = [rng.uniform(-1.0, 1.0) * 10 ** rng.randint(-12, 3) for _ in range(n)]
+        msg = _fill(JointState(), ns, frame, v)
+        msg.effort = v
+        mine = JointStateBlockCodec(frame).pack(ns, array('d', v))
+        assert JointStateBlockCodec(frame).pack(ns, v) == mine      # a list packs the same bytes
+        assert deserialize_message(mine, JointState) == msg
+        assert JointStateBlockCodec('x' * 5).unpack(serialize_message(msg)) == (ns, tuple(v))
+
+
+def test_jointstate_block_codec_refuses_a_real_joint_state():
+    from sensor_msgs.msg import JointState
+
+    from mems_gyro_nodes.wire import JointStateBlockCodec
+    msg = JointState()
+    msg.name, msg.position, msg.effort = ['elbow'], [0.1], [2.0]
+    with pytest.raises(ValueError, match='1 name entries'):
+        JointStateBlockCodec.unpack(serialize_message(msg))

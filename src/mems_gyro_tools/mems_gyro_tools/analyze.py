@@ -78,7 +78,7 @@ TOPICS: Dict[str, Tuple[str, Optional[str]]] = {
     'quadrature_estimate': ('geometry_msgs/msg/Vector3Stamped', 'vector.z'),
     'conventional/rate_estimate': ('geometry_msgs/msg/Vector3Stamped', 'vector.z'),
     'conventional/quadrature_estimate': ('geometry_msgs/msg/Vector3Stamped', 'vector.z'),
-    'force_balance/control_output': ('geometry_msgs/msg/WrenchStamped', 'wrench.force.y'),
+    'force_balance/control_output': ('sensor_msgs/msg/JointState', 'effort[]'),   # u_C, one block per message
     # counted, not decoded
     'proof_mass/position': ('geometry_msgs/msg/PointStamped', None),
     'sense/control_force': ('geometry_msgs/msg/WrenchStamped', None),
@@ -92,7 +92,9 @@ UC_TOPIC = 'force_balance/control_output'
 PARAMS_NAME = 'params.yaml'
 
 #: byte offset, counted from the end of the CDR payload, of the decoded double
-_TAIL_OFFSET = {'vector.z': 8, 'wrench.force.y': 40}
+_TAIL_OFFSET = {'vector.z': 8}
+#: fields holding a block of consecutive loop samples: message stamp = the block's first sample
+BLOCK_FIELDS = ('effort[]',)
 
 
 # ---------------------------------------------------------------------------
@@ -205,7 +207,24 @@ class _TailDecoder:
         return sec * 1_000_000_000 + nsec, v
 
 
-def _slow_value(msg, field_name: str) -> float:
+class _BlockDecoder:
+    """(stamp, value) of every sample of a u_C block; the samples' stamps come from the timebase."""
+
+    def __init__(self, timebase):
+        from mems_gyro_nodes.wire import JointStateBlockCodec
+        self.tb = timebase
+        self.unpack = JointStateBlockCodec.unpack
+
+    def __call__(self, raw) -> List[Tuple[int, float]]:
+        ts, vals = self.unpack(bytes(raw))
+        k0 = self.tb.index_from_ns(ts)
+        stamp = self.tb.stamp_ns
+        return [(stamp(k0 + i), v) for i, v in enumerate(vals)]
+
+
+def _slow_value(msg, field_name: str):
+    if field_name.endswith('[]'):
+        return [float(v) for v in getattr(msg, field_name[:-2])]
     obj = msg
     for part in field_name.split('.'):
         obj = getattr(obj, part)
@@ -221,8 +240,14 @@ def _progress_enabled(quiet: bool) -> bool:
 
 
 def read_streams(bag, namespace: Optional[str] = None, quiet: bool = False,
-                 progress: Optional[bool] = None) -> BagStreams:
-    """Decode the analysed fields of a gyro's topics, ordered by header stamp."""
+                 progress: Optional[bool] = None, timebase=None) -> BagStreams:
+    """Decode the analysed fields of a gyro's topics, ordered by header stamp.
+
+    A block topic (u_C) is expanded to one (stamp, value) per loop sample;
+    that needs the run's ``timebase`` (the stamps are computed from the
+    sample index, never by adding a rounded period); without it the block
+    topic is listed in the notes and not decoded.
+    """
     from rosbags.highlevel import AnyReader
     from . import bag_io
 
@@ -255,6 +280,9 @@ def read_streams(bag, namespace: Optional[str] = None, quiet: bool = False,
             if types[name] != typ:
                 notes.append(f'{name}: type {types[name]}, expected {typ}: not analysed')
                 continue
+            if fld in BLOCK_FIELDS and timebase is None:
+                notes.append(f'{name}: blocks of samples need the run\'s timebase (params): not analysed')
+                continue
             want[name] = rel
         sel = [c for c in conns if c.topic in want]
         total = sum(int(c.msgcount) for c in sel)
@@ -273,22 +301,33 @@ def read_streams(bag, namespace: Optional[str] = None, quiet: bool = False,
             if dec is None:
                 fld = TOPICS[rel][1]
                 msg = reader.deserialize(raw, conn.msgtype)
-                exact = (_slow_stamp(msg), _slow_value(msg, fld))
-                fast = _TailDecoder(fld)
+                if fld in BLOCK_FIELDS:
+                    k0 = timebase.index_from_ns(_slow_stamp(msg))
+                    exact = [(timebase.stamp_ns(k0 + i), v) for i, v in enumerate(_slow_value(msg, fld))]
+                    fast = _BlockDecoder(timebase)
+                else:
+                    exact = [(_slow_stamp(msg), _slow_value(msg, fld))]
+                    tail = _TailDecoder(fld)
+
+                    def fast(r, _t=tail):
+                        return [_t(r)]
                 try:
                     ok = fast(raw) == exact
-                except (struct.error, IndexError):
+                except (struct.error, IndexError, ValueError):
                     ok = False
                 if ok:
                     dec = fast
                 else:
                     def dec(r, _c=conn, _f=fld):
                         m = reader.deserialize(r, _c.msgtype)
-                        return _slow_stamp(m), _slow_value(m, _f)
+                        if _f in BLOCK_FIELDS:
+                            k0 = timebase.index_from_ns(_slow_stamp(m))
+                            return [(timebase.stamp_ns(k0 + i), v) for i, v in enumerate(_slow_value(m, _f))]
+                        return [(_slow_stamp(m), _slow_value(m, _f))]
                 decoders[id(conn)] = dec
-            s, v = dec(raw)
-            stamps[rel].append(s)
-            values[rel].append(v)
+            for s_, v in dec(raw):
+                stamps[rel].append(s_)
+                values[rel].append(v)
             done += 1
             if bar is not None and done % 8192 == 0:
                 bar.update(8192)
@@ -358,7 +397,7 @@ def expected_counts(cfg: GyroConfig, design, samples: int) -> Dict[str, int]:
     M = design.block_samples
     S = design.staleness_blocks
     c = cfg.clock_period_samples
-    out = {'proof_mass/position': n, 'sense/control_force': n, UC_TOPIC: n,
+    out = {'proof_mass/position': n, 'sense/control_force': n, UC_TOPIC: -(-n // M),
            'rate_input': ScenarioSampler(cfg).samples_needed(design.timebase.stamp_ns(max(n - 1, 0))),
            'conventional/rate_estimate': n // D, 'conventional/quadrature_estimate': n // D}
     if cfg.addon.enabled:
@@ -549,7 +588,8 @@ def analyze_streams(streams: Mapping[str, Stream], cfg: GyroConfig, counts: Opti
     exp = expected_counts(cfg, d, samples)
     ns = namespace or ''
     if counts is None:
-        counts = {f'{ns}/{k}': len(v.stamps_ns) for k, v in streams.items()}
+        counts = {f'{ns}/{k}': len(v.stamps_ns) if k != UC_TOPIC else -(-len(v.stamps_ns) // d.block_samples)
+                  for k, v in streams.items()}
     s['messages'] = dict(sorted(counts.items()))
     expected = {}
     for rel, n in exp.items():
@@ -1038,7 +1078,8 @@ def run_analysis(bag, params: Optional[str] = None, out_dir: Optional[str] = Non
     params_path = find_params(bag, params)
     cfg = load_config(params_path)
     t0 = time.monotonic()
-    bs = read_streams(bag, namespace, quiet=quiet)
+    from mems_gyro_core.design import build_design
+    bs = read_streams(bag, namespace, quiet=quiet, timebase=build_design(cfg).timebase)
     t_read = time.monotonic() - t0
     a = analyze_streams(bs.streams, cfg, bs.counts, bs.namespace, sine_hz=sine_hz, settle_tau=settle_tau)
     s = dict(a.summary)

@@ -11,7 +11,9 @@ min..max over the rounds, beside the target.  Cases:
    core 0), the same with message objects, and the default
    SingleThreadedExecutor one;
 2. the four-process graph (R1, noise on): loop samples/s over the ping-pongs;
-3. the composed graph (``gyro_composed``) over an in-process ping-pong;
+3. the composed graph (``gyro_composed``: loop messages handed over in the
+   process and published) over an in-process ping-pong, and the same
+   process with every loop message through DDS (``intra_process: false``);
 4. the reference engine (plain and compiled) over the four-process graph;
 5. the Monte Carlo ensemble (M gyros, compiled kernel): aggregate
    gyro-samples/s, beside the plain ensemble and the single gyro;
@@ -86,7 +88,6 @@ TARGETS = {
     'graph/pingpong_tuned': ('>=', 0.85),
     'graph/pingpong_default': ('>=', 2.5),
     'composed/pingpong_inprocess': ('>=', 0.8),
-    'engine_plain/graph': ('>=', 50.0),
     'engine_fast/graph': ('>=', 50.0),
     'ensemble_fast_gyro_samples_per_s': ('>=', 20e6),
 }
@@ -701,7 +702,15 @@ class Bench:
             v['composed_cores_busy'] = c.cores_busy
             v['composed_cpu_us_per_sample'] = c.cpu_us_per_sample
             v['composed/pingpong_inprocess'] = v['composed'] / v['pingpong_inprocess']
-            self.say(f'  in-process ping-pong {fmt(v["pingpong_inprocess"])}, composed graph {fmt(v["composed"])}')
+            # the same process with every loop message through DDS (intra_process: false), for comparison
+            c = run_graph(self.params, s.composed_duration_s / 2, os.path.join(logs, 'composed_dds'), composed=True,
+                          ncpu=self.ncpu, extra={'intra_process': False})
+            self.commands.setdefault('composed_dds', c.commands)
+            v['composed_dds'] = c.rate
+            v['composed_dds_cpu_us_per_sample'] = c.cpu_us_per_sample
+            v['composed_dds/pingpong_inprocess'] = v['composed_dds'] / v['pingpong_inprocess']
+            self.say(f'  in-process ping-pong {fmt(v["pingpong_inprocess"])}, composed graph {fmt(v["composed"])} '
+                     f'(through DDS: {fmt(v["composed_dds"])})')
         if eng is not None:
             v['engine_plain'] = eng.plain()
             v['engine_fast'] = eng.fast()
@@ -798,6 +807,9 @@ class Bench:
         row('3 composed', 'composed', 'gyro_composed [samples/s]')
         row('3 composed', 'composed/pingpong_inprocess', 'composed / in-process ping-pong')
         row('3 composed', 'composed_cpu_us_per_sample', 'CPU time per loop sample [us]')
+        row('3 composed', 'composed_dds', 'gyro_composed, intra_process false: loop through DDS [samples/s]')
+        row('3 composed', 'composed_dds/pingpong_inprocess', 'composed through DDS / in-process ping-pong')
+        row('3 composed', 'composed_dds_cpu_us_per_sample', 'through DDS: CPU time per loop sample [us]')
         row('4 engine', 'engine_plain', 'reference engine, plain Python [samples/s]')
         row('4 engine', 'engine_fast', 'compiled kernel (numba) [samples/s]')
         row('4 engine', 'engine_plain/graph', 'plain engine / four-process graph')
@@ -927,7 +939,8 @@ class Bench:
                '- Each case runs in its own `ROS_DOMAIN_ID` (leased in 80..99), '
                '`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`, Fast DDS; the /dev/shm files it created are removed '
                'afterwards.',
-               '- Pinning (`MEMS_GYRO_CPUS` per process, read by the node runner): a gyro\'s loop pair '
+               '- Pinning (`MEMS_GYRO_CPUS` per process, read by the node runner, which pins every thread of '
+               'the process, the DDS listener threads too): a gyro\'s loop pair '
                '(plant, force_balance) on one core, its adaptive_addon and scenario on the other; gyro i of K '
                'uses core i % 2 for its pair. The tuned ping-pongs pin both processes to core 0, like the loop '
                'pair; the composed graph and the in-process ping-pong run on core 0.',

@@ -148,15 +148,16 @@ def test_analyze_a_recorded_r1_step(tools):
     assert {k: v for k, v in s['messages'].items() if k != '/clock'} == \
         {k: v for k, v in s['messages_expected'].items() if k != '/clock'}
     assert s['messages_complete'] == (lost_clock == 0)
-    for loop_topic in ('/proof_mass/position', '/sense/control_force', '/force_balance/control_output'):
+    for loop_topic in ('/proof_mass/position', '/sense/control_force'):
         assert s['messages'][loop_topic] == n
+    assert s['messages']['/force_balance/control_output'] == -(-n // d.block_samples)   # u_C in blocks
     assert s['messages']['/rate_estimate'] == n // d.output_decimation
 
     # exact: the same summary from the reference engine's streams, run on the
     # parameters stored beside the bag
     stored = load_config(str(bag / A.PARAMS_NAME))
     es, _ = A.engine_streams(stored)
-    bs = A.read_streams(bag, quiet=True)
+    bs = A.read_streams(bag, quiet=True, timebase=build_design(stored).timebase)
     for topic, st in es.items():
         assert st.stamps_ns.tobytes() == bs.streams[topic].stamps_ns.tobytes(), topic
         assert st.values.tobytes() == bs.streams[topic].values.tobytes(), topic
@@ -217,7 +218,7 @@ def test_analyze_cli_on_a_namespaced_bag_with_receive_timestamps(tools):
     assert s['namespace'] == ns and s['samples'] == n
     assert s['duration_s'] == pytest.approx(0.01, abs=1e-6)
     assert s['messages_complete'], (s['messages'], s['messages_expected'])
-    assert s['messages'][f'{ns}/force_balance/control_output'] == n
+    assert s['messages'][f'{ns}/force_balance/control_output'] == -(-n // build_design(cfg).block_samples)
     assert s['messages'][f'{ns}/clock'] == s['messages']['/clock'] == s['messages_expected']['/clock']
     for line in ('wrote ', 'summary.json', 'quadrature:'):
         assert line in r.stdout

@@ -56,8 +56,11 @@ def test_expected_counts_match_the_engine_and_steps_are_not_sines():
     streams, r = A.engine_streams(cfg)
     exp = A.expected_counts(cfg, d, r.samples)
     for topic in ('rate_estimate', 'quadrature_estimate', 'conventional/rate_estimate',
-                  'conventional/quadrature_estimate', 'rate_input', A.UC_TOPIC):
+                  'conventional/quadrature_estimate', 'rate_input'):
         assert exp[topic] == len(streams[topic].values), topic
+    # u_C: one message per add-on block, the last one short
+    assert len(streams[A.UC_TOPIC].values) == r.samples == 7284
+    assert exp[A.UC_TOPIC] == 114 == -(-r.samples // d.block_samples)
     a = A.analyze_streams(streams, cfg)
     assert 'sine' not in a.summary
     assert a.summary['true_rate']['kind'] == 'constant'          # a step at t = 0: constant from the start
@@ -73,22 +76,25 @@ def test_expected_counts_match_the_engine_and_steps_are_not_sines():
 
 def test_read_streams_decodes_any_frame_id_and_sorts_by_header_stamp(tmp_path):
     """Bags from other recorders: frame_ids of any length (the CDR padding moves),
-    receive timestamps in any order; the header stamp is the time."""
+    receive timestamps in any order; the header stamp is the time.  u_C blocks
+    are expanded to one value per sample, stamped from the sample index."""
+    from mems_gyro_core.timebase import Timebase
     from mems_gyro_tools import bag_io
 
+    tb = Timebase(64, 18970.186040016306)
     store = bag_io.get_default_typestore()
     V3 = store.types['geometry_msgs/msg/Vector3Stamped']
-    W = store.types['geometry_msgs/msg/WrenchStamped']
+    JS = store.types['sensor_msgs/msg/JointState']
     H = store.types['std_msgs/msg/Header']
     T = store.types['builtin_interfaces/msg/Time']
     Vec = store.types['geometry_msgs/msg/Vector3']
-    Wr = store.types['geometry_msgs/msg/Wrench']
     bag = tmp_path / 'bag'
     w = bag_io.open_mcap_writer(bag)
     c_rate = w.add_connection('/g/rate_estimate', 'geometry_msgs/msg/Vector3Stamped', typestore=store)
     c_in = w.add_connection('/g/rate_input', 'geometry_msgs/msg/Vector3Stamped', typestore=store)
-    c_uc = w.add_connection('/g/force_balance/control_output', 'geometry_msgs/msg/WrenchStamped', typestore=store)
+    c_uc = w.add_connection('/g/force_balance/control_output', 'sensor_msgs/msg/JointState', typestore=store)
     frames = ['', 'g', 'gyro_frame_of_odd_length']
+    empty = np.zeros(0, dtype=np.float64)
     for i in range(30):
         stamp = T(sec=i // 10, nanosec=(i % 10) * 1000)
         hdr = H(stamp=stamp, frame_id=frames[i % 3])
@@ -97,19 +103,28 @@ def test_read_streams_decodes_any_frame_id_and_sorts_by_header_stamp(tmp_path):
                                                   'geometry_msgs/msg/Vector3Stamped'))
         w.write(c_in, wall, store.serialize_cdr(V3(header=hdr, vector=Vec(x=0.0, y=0.0, z=-1.0 * i)),
                                                 'geometry_msgs/msg/Vector3Stamped'))
-        w.write(c_uc, wall, store.serialize_cdr(W(header=hdr, wrench=Wr(force=Vec(x=9.0, y=1e-9 * i, z=7.0),
-                                                                          torque=Vec(x=5.0, y=6.0, z=8.0))),
-                                                'geometry_msgs/msg/WrenchStamped'))
+    for j in range(5):                    # 5 blocks of 3 samples, newest first, the last one short
+        k0 = 3 * j
+        n = 3 if j < 4 else 2
+        s, ns = divmod(tb.stamp_ns(k0), 10**9)
+        hdr = H(stamp=T(sec=s, nanosec=ns), frame_id=frames[j % 3])
+        msg = JS(header=hdr, name=[], position=empty, velocity=empty,
+                 effort=np.array([1e-9 * (k0 + i) for i in range(n)]))
+        w.write(c_uc, 10**18 - j, store.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
     w.close()
-    bs = A.read_streams(bag, quiet=True)
+    bs = A.read_streams(bag, quiet=True, timebase=tb)
     assert bs.namespace == '/g'
     k = np.arange(30)
     ns = (k // 10) * 10**9 + (k % 10) * 1000
     np.testing.assert_array_equal(bs.streams['rate_estimate'].stamps_ns, ns)
     np.testing.assert_array_equal(bs.streams['rate_estimate'].values, 0.5 * k)
     np.testing.assert_array_equal(bs.streams['rate_input'].values, -1.0 * k)
-    np.testing.assert_array_equal(bs.streams[A.UC_TOPIC].values, 1e-9 * k)
-    assert bs.counts == {'/g/rate_estimate': 30, '/g/rate_input': 30, '/g/force_balance/control_output': 30}
+    np.testing.assert_array_equal(bs.streams[A.UC_TOPIC].values, [1e-9 * i for i in range(14)])
+    np.testing.assert_array_equal(bs.streams[A.UC_TOPIC].stamps_ns, [tb.stamp_ns(i) for i in range(14)])
+    assert bs.counts == {'/g/rate_estimate': 30, '/g/rate_input': 30, '/g/force_balance/control_output': 5}
+    # without the run's timebase the blocks cannot be stamped: said, not guessed
+    bare = A.read_streams(bag, quiet=True)
+    assert A.UC_TOPIC not in bare.streams and any('timebase' in n for n in bare.notes)
     with pytest.raises(ConfigError, match='no mems_gyro topics'):
         A.read_streams(bag, namespace='/other', quiet=True)
 
