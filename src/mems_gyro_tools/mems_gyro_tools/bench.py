@@ -843,6 +843,19 @@ class Bench:
         for key, (op, t) in TARGETS.items():
             if key in m and not (m[key] >= t if op == '>=' else m[key] <= t):
                 notes.append(f'Missed: `{key}` = {fmt(m[key])} (target {op} {fmt(t)}, spread {spread(s[key])}).')
+        g, pp, comp = (m.get(k) for k in ('graph_cpu_us_per_sample', 'pingpong_tuned_cpu_us',
+                                          'composed_cpu_us_per_sample'))
+        if g and pp and comp:
+            notes.append(
+                f'Where a four-process sample goes: {g:.0f} us of CPU (all four processes) against {pp:.0f} us per '
+                f'tuned ping-pong round trip. The composed graph runs the same node code, publishes the same '
+                f'messages and hands them over in the process for {comp:.0f} us per sample: so about '
+                f'{g - comp:.0f} us per sample is DDS delivery between processes (a write, the reader\'s listener '
+                f'thread, the executor\'s wake-up, the callback: two on the critical path, plus rate_input every '
+                f'12 samples, /clock, u_C and the compensation once per drive cycle) against the ping-pong\'s '
+                f'{pp:.0f} us for its two. The loop pair shares one core and the graph keeps '
+                f'{m.get("graph_cores_busy", float("nan")):.2f} cores busy: this CPU time, not waiting, '
+                'bounds the four-process figure.')
         ks = [k for k in self.sizes.scale_ks if f'scale_{k}' in m]
         if len(ks) > 1:
             agg = ' / '.join(f'x{m[f"scale_{k}/scale_1"]:.2f}' for k in ks)
