@@ -31,7 +31,7 @@ def test_composed_runner_gives_the_same_messages_as_four_processes(graph, make_p
     assert four == one
     assert four == engine_pairs(NOISY)
     # the composed runner hands loop messages over in the process by default; through DDS, the same
-    dds, procs = run_and_collect(graph, make_probe, {**NOISY, 'intra_process': False}, composed=True)
+    dds, _ = run_and_collect(graph, make_probe, {**NOISY, 'intra_process': False}, composed=True)
     assert dds == one
 
 

@@ -207,8 +207,15 @@ class _TailDecoder:
         return sec * 1_000_000_000 + nsec, v
 
 
+def _expand_block(timebase, stamp_ns: int, values) -> List[Tuple[int, float]]:
+    """(stamp, value) of each sample of a block stamped with its first sample: stamps from the index."""
+    k0 = timebase.index_from_ns(stamp_ns)
+    stamp = timebase.stamp_ns
+    return [(stamp(k0 + i), v) for i, v in enumerate(values)]
+
+
 class _BlockDecoder:
-    """(stamp, value) of every sample of a u_C block; the samples' stamps come from the timebase."""
+    """Every sample of a u_C block straight from CDR bytes; checked once per topic like _TailDecoder."""
 
     def __init__(self, timebase):
         from mems_gyro_nodes.wire import JointStateBlockCodec
@@ -216,10 +223,7 @@ class _BlockDecoder:
         self.unpack = JointStateBlockCodec.unpack
 
     def __call__(self, raw) -> List[Tuple[int, float]]:
-        ts, vals = self.unpack(bytes(raw))
-        k0 = self.tb.index_from_ns(ts)
-        stamp = self.tb.stamp_ns
-        return [(stamp(k0 + i), v) for i, v in enumerate(vals)]
+        return _expand_block(self.tb, *self.unpack(bytes(raw)))
 
 
 def _slow_value(msg, field_name: str):
@@ -233,6 +237,13 @@ def _slow_value(msg, field_name: str):
 
 def _slow_stamp(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _slow_pairs(msg, field_name: str, timebase) -> List[Tuple[int, float]]:
+    """(stamp, value) pairs of a deserialised message: one, or one per sample of a block."""
+    if field_name in BLOCK_FIELDS:
+        return _expand_block(timebase, _slow_stamp(msg), _slow_value(msg, field_name))
+    return [(_slow_stamp(msg), _slow_value(msg, field_name))]
 
 
 def _progress_enabled(quiet: bool) -> bool:
@@ -300,13 +311,10 @@ def read_streams(bag, namespace: Optional[str] = None, quiet: bool = False,
             dec = decoders.get(id(conn))
             if dec is None:
                 fld = TOPICS[rel][1]
-                msg = reader.deserialize(raw, conn.msgtype)
+                exact = _slow_pairs(reader.deserialize(raw, conn.msgtype), fld, timebase)
                 if fld in BLOCK_FIELDS:
-                    k0 = timebase.index_from_ns(_slow_stamp(msg))
-                    exact = [(timebase.stamp_ns(k0 + i), v) for i, v in enumerate(_slow_value(msg, fld))]
                     fast = _BlockDecoder(timebase)
                 else:
-                    exact = [(_slow_stamp(msg), _slow_value(msg, fld))]
                     tail = _TailDecoder(fld)
 
                     def fast(r, _t=tail):
@@ -319,11 +327,7 @@ def read_streams(bag, namespace: Optional[str] = None, quiet: bool = False,
                     dec = fast
                 else:
                     def dec(r, _c=conn, _f=fld):
-                        m = reader.deserialize(r, _c.msgtype)
-                        if _f in BLOCK_FIELDS:
-                            k0 = timebase.index_from_ns(_slow_stamp(m))
-                            return [(timebase.stamp_ns(k0 + i), v) for i, v in enumerate(_slow_value(m, _f))]
-                        return [(_slow_stamp(m), _slow_value(m, _f))]
+                        return _slow_pairs(reader.deserialize(r, _c.msgtype), _f, timebase)
                 decoders[id(conn)] = dec
             for s_, v in dec(raw):
                 stamps[rel].append(s_)

@@ -775,6 +775,7 @@ class Bench:
             self.extra['memory'] = run_memory(self.params, samples, os.path.join(self.log_dir, 'memory'), self.ncpu)
         self.extra['load_end'] = loadavg()
         self.extra['elapsed_s'] = time.monotonic() - self.t_start
+        self.extra['finished'] = _stamp(time.time())
 
     # -- results -----------------------------------------------------------------
     def summary(self) -> Dict[str, List[float]]:
@@ -928,9 +929,11 @@ class Bench:
         s = self.sizes
         out = ['# BENCHMARKS', '',
                f'Written by `make bench` (`scripts/with_ws python -m mems_gyro_tools.bench'
-               f'{" " + " ".join(argv) if argv else ""}`) on '
-               f'{datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")}, in '
-               f'{self.extra.get("elapsed_s", 0):.0f} s.', '',
+               f'{" " + " ".join(argv) if argv else ""}`): the run ended '
+               f'{self.extra.get("finished") or _stamp(time.time())}, after '
+               f'{self.extra.get("elapsed_s", 0):.0f} s'
+               + (f'; this report was rewritten from its results on {self.extra["rendered"]} '
+                  '(`bench --render`, nothing re-measured).' if self.extra.get('rendered') else '.'), '',
                '## Machine', '',
                f'- {info["nproc"]} cores (`nproc`; affinity {info["affinity"]}), {info["cpu_model"]}, '
                f'Linux {info["kernel"]}',
@@ -1074,6 +1077,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     return 0
 
 
+def _stamp(epoch_s: float) -> str:
+    return datetime.datetime.fromtimestamp(epoch_s).astimezone().strftime('%Y-%m-%d %H:%M %Z')
+
+
 def render(path: str, out: str) -> int:
     """Rewrite the report from a results.json of an earlier run (no measuring)."""
     with open(path, encoding='utf-8') as f:
@@ -1082,6 +1089,9 @@ def render(path: str, out: str) -> int:
     sz['scale_ks'] = tuple(sz['scale_ks'])
     bench = Bench(r['params'], Sizes(**sz), os.path.dirname(path), r['cases'], quiet=True)
     bench.rounds, bench.extra, bench.commands, bench.ncpu = r['rounds'], r['extra'], r['commands'], r['ncpu']
+    # results of runs older than the 'finished' key: the file was written when the run ended
+    bench.extra.setdefault('finished', _stamp(os.path.getmtime(path)))
+    bench.extra['rendered'] = _stamp(time.time())
     with open(out, 'w', encoding='utf-8') as f:
         f.write(bench.markdown(r['machine'], r['argv']))
     print(bench.print_table())
