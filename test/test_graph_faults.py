@@ -37,7 +37,8 @@ from mems_gyro_nodes.wire import StampedCodec, WRENCH_DOUBLES
 
 SLOW_WATCHDOG = {'loop_timeout_s': 60.0, 'wait_for_observers': 0, 'noise.enabled': False}
 LONG_RUN = {**SLOW_WATCHDOG, 'duration_s': 1.0}
-LOST = re.compile(r'\[FATAL\] \[(\d+\.\d+)\] \[(\w+)\]: lost peer (\w+)(, \w+)*: its publisher of (\S+) '
+LOST = re.compile(r'\[FATAL\] \[(\d+\.\d+)\] \[(\w+)\]: lost peer (\w+)(, \w+)*: '
+                  r'(?:its process on this host ended .*? it fed|its publisher of) (\S+) '
                   r'.*last sample seen: sample (\d+)')
 
 
@@ -68,12 +69,15 @@ def test_killed_node_is_named_by_every_survivor_within_a_second_or_so(graph, pro
               'adaptive_addon': ('force_balance',), 'scenario': ('plant',)}[victim]
     for name in direct:
         assert detections[name][1] == victim, detections
-    # far below loop_timeout_s (60 s): the lease saw it, not the watchdog (measured: 0.9-1.3 s)
-    assert max(d for d, _ in detections.values()) < 5.0, detections
+    # the issue's bound, far below loop_timeout_s (60 s) and the 5 s lease: the liveness lock saw
+    # it, not the watchdog nor DDS (measured: 0.05-0.2 s)
+    assert max(d for d, _ in detections.values()) < 1.5, detections
+    for name in direct:
+        assert 'its process on this host ended' in procs[name].output(), procs[name].output()
 
 
 def test_stopped_process_is_lost_too(graph, probe):
-    """SIGSTOP freezes the DDS threads as well: to its peers the node is gone, and they say so."""
+    """SIGSTOP freezes the DDS threads, but not the lock: the 5 s lease sees it, and they say so."""
     procs = {n: graph.start_node(n, args=args_for(LONG_RUN)) for n in NODES}
     _wait_running(probe, graph)
     procs['adaptive_addon'].send_signal(signal.SIGSTOP)

@@ -1,15 +1,17 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- mems_gyro nodes: a short participant lease (a killed node is dropped by its peers within
-     about 1 s) and a short heartbeat period (a reliable writer repairs a missed sample within
-     100 ms). Loaded by mems_gyro_nodes.dds_profile unless FASTDDS_DEFAULT_PROFILES_FILE is set. -->
+<!-- mems_gyro nodes: a participant lease of 5 s (a peer on another host that dies is dropped
+     within about 5 s; on one host the liveness locks of mems_gyro_nodes.liveness see a death
+     within 0.1 s; a lease of 1 s ran out here for live processes starved of CPU) and a short
+     heartbeat period (a reliable writer repairs a missed sample within 100 ms). Loaded by
+     mems_gyro_nodes.dds_profile unless FASTDDS_DEFAULT_PROFILES_FILE is set. -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>
     <participant profile_name="mems_gyro_node" is_default_profile="true">
       <rtps>
         <builtin>
           <discovery_config>
-            <leaseDuration><sec>1</sec><nanosec>0</nanosec></leaseDuration>
-            <leaseAnnouncement><sec>0</sec><nanosec>100000000</nanosec></leaseAnnouncement>
+            <leaseDuration><sec>5</sec><nanosec>0</nanosec></leaseDuration>
+            <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
           </discovery_config>
         </builtin>
       </rtps>

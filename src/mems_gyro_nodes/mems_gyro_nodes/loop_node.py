@@ -20,6 +20,7 @@ from mems_gyro_core.design import build_design, LoopDesign
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from .liveness import LivenessLock, lock_path
 from .messages import OUTPUT_QOS
 from .peers import LoopPeers
 from .ros_params import declare_gyro_parameters
@@ -55,6 +56,10 @@ class LoopNode(Node, ABC):
         if self.SIM_TIME:
             kwargs['cli_args'] = list(kwargs.get('cli_args') or ()) + list(self.CLOCK_REMAP)
         super().__init__(name, **kwargs)
+        # before any loop endpoint exists: a peer that matches one finds the lock held
+        self._alive = LivenessLock(lock_path(self.context.get_domain_id(), self.get_namespace(),
+                                             self.get_name()))
+        self._alive.acquire()
         if self.SIM_TIME and 'use_sim_time' not in getattr(self, '_parameter_overrides', {}):
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
         self.cfg = declare_gyro_parameters(self)
@@ -199,6 +204,7 @@ class LoopNode(Node, ABC):
             return False
         self._gate_open = True
         self._started = time.monotonic()
+        self._peers.watch_local_peers(self.context.get_domain_id())
         self.get_logger().info(f'started: {self.n_samples} samples ({self.cfg.duration_s} s '
                                f'simulated) at {self.timebase.sample_rate_hz:.1f} Hz, peers '
                                f'matched after {self._started - self._created:.2f} s')
@@ -228,8 +234,13 @@ class LoopNode(Node, ABC):
         names = ', '.join(sorted({p for p, _ in lost}))
         topics = ', '.join(t for _, t in lost)
         last = f'sample {k - 1}' if k > 0 else 'none (before sample 0)'
-        self.fail(f'lost peer {names}: its publisher of {topics} is gone (the process died or was '
-                  f'killed?); last sample seen: {last}; waiting for {self.waiting_for}')
+        if all(p in self._peers.ended for p, _ in lost):
+            what = (f'its process on this host ended (the liveness lock it held is free); it fed '
+                    f'{topics}')
+        else:
+            what = f'its publisher of {topics} is gone (the process died or was killed?)'
+        self.fail(f'lost peer {names}: {what}; last sample seen: {last}; waiting for '
+                  f'{self.waiting_for}')
 
     def progressed(self, heard: bool = True) -> None:
         """Reset the watchdog; ``heard``: a peer's loop message was consumed (the run is on)."""
@@ -315,6 +326,13 @@ class LoopNode(Node, ABC):
                 self.get_logger().warning(f'{pub.topic_name}: a subscriber did not acknowledge '
                                           f'every message within {seconds} s of the end: its copy '
                                           'of the run is incomplete')
+
+    def destroy_node(self) -> None:
+        """Destroy the node, then free its liveness lock (a normal end leaves no lock file)."""
+        try:
+            super().destroy_node()
+        finally:
+            self._alive.release()
 
     @abstractmethod
     def process(self) -> None:

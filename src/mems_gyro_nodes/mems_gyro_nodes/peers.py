@@ -26,17 +26,22 @@ endpoint belongs to, and opens only when the peer's endpoint is listed and
 every listed endpoint is matched, in both directions (publishers see their
 subscribers, subscriptions see their publishers).
 
-After the start a peer is lost when its publisher disappears from a
-subscription this node still needs: with the short participant lease of
-:mod:`mems_gyro_nodes.dds_profile` that happens within about a second of a
-``kill -9``, whatever ``loop_timeout_s`` is.
+After the start a peer is lost when its process on this host ends (the
+lock of :mod:`mems_gyro_nodes.liveness` it held is free: within a check
+period, 0.1 s, of a ``kill -9``, whatever ``loop_timeout_s`` is), or when
+its publisher disappears from a subscription this node still needs (a peer
+on another host: after the participant lease of
+:mod:`mems_gyro_nodes.dds_profile`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 import time
-from typing import Callable, Dict, List, Sequence, Tuple, Union
+from typing import Callable, Dict, List, Sequence, Set, Tuple, Union
+
+from . import liveness
 
 
 @dataclass
@@ -60,6 +65,9 @@ class LoopPeers:
         self._observers = observers
         self._endpoints: List[_Endpoint] = []
         self._seen: Dict[int, Tuple[int, float]] = {}   # endpoint -> (matched, when) found
+        self._local: Dict[str, Path] = {}      # peer -> its liveness lock, held at the start
+        #: peers found lost because their process on this host ended (their lock is free)
+        self.ended: Set[str] = set()
 
     def add_publisher(self, pub, topic: str, peer: Union[None, str, Sequence[str]]) -> None:
         """Add a publisher that must reach ``peer`` (one name or several) and the observers."""
@@ -103,9 +111,29 @@ class LoopPeers:
                            '(discovery still running, or a QoS-incompatible endpoint)')
         return out
 
+    def peer_names(self) -> List[str]:
+        """Return the peer nodes of the loop endpoints, each once, in the order added."""
+        return list(dict.fromkeys(p for e in self._endpoints for p in e.peers))
+
+    def watch_local_peers(self, domain_id: int) -> List[str]:
+        """Note the peers whose process lives on this host now (their lock held); their names."""
+        ns = self._node.get_namespace()
+        for peer in self.peer_names():
+            path = liveness.lock_path(domain_id, ns, peer)
+            if liveness.is_held(path):
+                self._local[peer] = path
+        return sorted(self._local)
+
+    def _topic_of(self, peer: str) -> str:
+        subs = [e.topic for e in self._endpoints if peer in e.peers and not e.is_publisher]
+        return (subs or [e.topic for e in self._endpoints if peer in e.peers])[0]
+
     def lost(self, still_needed: Callable[[str], bool]) -> List[Tuple[str, str]]:
         """
-        (peer, topic) of each subscription whose peer's publisher is gone while it is needed.
+        (peer, topic) of each peer gone while it is needed: its process ended, or its publisher.
+
+        The lock of a peer on this host is checked each time (a few system
+        calls); the DDS graph is the evidence for a peer on another host.
 
         The graph query (every publisher's node, from the DDS graph cache) costs
         with the size of the graph, K gyros' endpoints, and runs ten times a
@@ -114,9 +142,13 @@ class LoopPeers:
         query found the peer, or ``FULL_CHECK_S`` after it.
         """
         out = []
+        for peer, path in self._local.items():
+            if still_needed(peer) and liveness.is_held(path) is not True:
+                self.ended.add(peer)
+                out.append((peer, self._topic_of(peer)))
         now = time.monotonic()
         for e in self._endpoints:
-            if e.is_publisher or not still_needed(e.peers[0]):
+            if e.is_publisher or not still_needed(e.peers[0]) or e.peers[0] in self.ended:
                 continue
             matched = e.entity.get_publisher_count()
             seen = self._seen.get(id(e))

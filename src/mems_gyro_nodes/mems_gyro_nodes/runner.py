@@ -39,8 +39,11 @@ def make_executor(context=None):
 
 #: wall time between two checks of the peers and the watchdogs [s]
 CHECK_PERIOD_S = 0.1
-#: how long a node keeps taking what already arrived before it calls a vanished peer lost [s]
+#: how long a node keeps taking what already arrived before it calls a vanished peer lost [s],
+#: counted from the last sample it completed (a peer that finished may leave a backlog)
 LOSS_DRAIN_S = 0.1
+#: the longest that drain goes on while samples still complete [s]
+LOSS_DRAIN_MAX_S = 5.0
 
 
 def _pump(executor, link, timeout_s: float) -> None:
@@ -58,12 +61,17 @@ def confirm_lost(nodes: Sequence, executor, link) -> None:
     its last messages were taken from the queue: those are processed first,
     and a node that no longer needs the peer then is not failed.
     """
-    end = time.monotonic() + LOSS_DRAIN_S
-    while time.monotonic() < end:
+    now = time.monotonic()
+    end, limit = now + LOSS_DRAIN_S, now + LOSS_DRAIN_MAX_S
+    while now < end and now < limit:
+        before = [n.sample_index() for n in nodes]
         _pump(executor, link, 0.01)
         for n in nodes:
             if not n.done and n.failure is None:
                 n.process()
+        now = time.monotonic()
+        if [n.sample_index() for n in nodes] != before:
+            end = now + LOSS_DRAIN_S
     for n in nodes:
         lost = n.lost_peers()
         if lost:
