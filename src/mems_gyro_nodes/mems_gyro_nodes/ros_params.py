@@ -14,7 +14,7 @@ import os
 import sys
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-from mems_gyro_core.params import (_check_value, config_from_flat, ConfigError, GyroConfig,
+from mems_gyro_core.params import (check_value, config_from_flat, ConfigError, GyroConfig,
                                    ParamSpec, read_params_file, SCHEMA, SCHEMA_BY_NAME)
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.node import Node
@@ -71,7 +71,7 @@ def declare_gyro_parameters(node: Node) -> GyroConfig:
     flat: Dict[str, Any] = {}
     for spec in SCHEMA:
         if spec.name in overrides:
-            _check_value(spec, overrides[spec.name])  # the core's message, before rclpy's
+            check_value(spec, overrides[spec.name])  # the core's message, before rclpy's
         default = list(spec.default) if isinstance(spec.default, (list, tuple)) else spec.default
         try:
             p = node.declare_parameter(spec.name, default, descriptor_of(spec))
@@ -147,6 +147,6 @@ def check_asked_types(asked: Sequence[Tuple[str, str]]) -> None:
         except yaml.YAMLError:
             value = text      # rcl takes it as a string
         try:
-            _check_value(spec, list(value) if isinstance(value, tuple) else value)
+            check_value(spec, list(value) if isinstance(value, tuple) else value)
         except ConfigError as exc:
             raise ConfigError(f'-p {name}:={text}: {exc}') from None
