@@ -44,6 +44,11 @@ from typing import Callable, Dict, List, Sequence, Set, Tuple, Union
 from . import liveness
 
 
+#: the node name the ROS graph gives an endpoint whose participant's node list
+#: (``ros_discovery_info``) has not arrived: the endpoint is known, its node is not
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+
+
 @dataclass
 class _Endpoint:
     """One loop publisher or subscription and the peer node at its other end."""
@@ -101,7 +106,10 @@ class LoopPeers:
             side = 'subscription' if e.is_publisher else 'publisher'
             absent = [p for p in e.peers if not any(self._is_peer(i, p) for i in infos)]
             if absent:
-                out.append(f'{e.topic}: no {side} of {" or ".join(absent)} yet')
+                unnamed = sum(1 for i in infos if i.node_name == UNKNOWN_NODE)
+                extra = (f' ({unnamed} {side}(s) of a node whose name discovery has not brought '
+                         'yet)' if unnamed else '')
+                out.append(f'{e.topic}: no {side} of {" or ".join(absent)} yet{extra}')
                 continue
             others = sum(1 for i in infos if not any(self._is_peer(i, p) for p in e.peers))
             if e.is_publisher and others < self._observers:
