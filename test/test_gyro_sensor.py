@@ -20,6 +20,7 @@ gyro_sensor``) on its own domain and plays the simulator from the probe.
 
 import math
 import textwrap
+import time
 
 from graph_cases import R1
 import numpy as np
@@ -333,3 +334,23 @@ def test_a_temperature_topic_drives_the_device_as_the_engine_does(graph, probe):
     assert not np.array_equal(want, plain)           # the temperature did act
     assert drv.counted('temperatures_accepted') == 2
     assert drv.counted('temperatures_rejected') == 1
+
+
+@pytest.mark.parametrize('factor, pending', [(1e6, True), (1.0, False)])
+def test_a_node_with_samples_left_takes_its_events_without_waiting(probe, factor, pending):
+    """Flat out (or behind), the executor's wait between ticks is zero; paced, the period."""
+    from mems_gyro_nodes.gyro_sensor_node import GyroSensorNode
+    from rclpy.parameter import Parameter
+    over = {'sensor.duration_s': 30.0, 'sensor.real_time_factor': factor,
+            'wait_for_observers': 0, 'sensor.update_period_s': 0.01}
+    node = GyroSensorNode(context=probe.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in over.items()])
+    try:
+        assert node.idle_timeout() == 0.01
+        node.tick()      # fixes the epoch (the next output instant) and the pace
+        time.sleep(0.02)
+        node.tick()      # 30 s simulated take far more than one tick's budget, flat out
+        assert node.loop.epoch is not None and not node.loop.done
+        assert node.idle_timeout() == (0.0 if pending else 0.01)
+    finally:
+        node.destroy_node()

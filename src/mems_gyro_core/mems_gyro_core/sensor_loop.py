@@ -153,7 +153,14 @@ class SensorLoop:
         if self.scenario:
             r = self._table.rates(k0, k1)
             m = self.matrix
-            return np.ascontiguousarray(np.outer(m[:, 2], r))
+            if m.shape[0] == 1 and m[0, 2] == 1.0:    # an aligned single gyro: r * 1.0 is r
+                return r[None, :]
+            # np.outer's products, laid out sample-major: the kernel's layout, so
+            # LoopStream.advance takes the transposed view without a copy
+            out = np.empty((len(r), m.shape[0]))
+            for i in range(m.shape[0]):
+                np.multiply(m[i, 2], r, out=out[:, i])
+            return out.T
         return self.motion.values_at(self._stamps.stamps(k0, k1))
 
     # -- the loop ---------------------------------------------------------------------

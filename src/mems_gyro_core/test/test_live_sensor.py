@@ -83,3 +83,34 @@ def test_readme_has_gyro_sensors_topic_table():
                   encoding='utf-8').read()
     assert topics.topics_markdown(topics.SENSOR_TOPICS) in readme
     assert topics.IMU_DATA_RAW in {t.name for t in topics.TOPICS}    # the add-on's too
+
+
+@pytest.mark.parametrize('axes, misaligned', [(1, False), (1, True), (3, True)])
+def test_scenario_rates_and_imu_samples_equal_the_stream_on_outer_rates(r1_cfg, axes,
+                                                                        misaligned):
+    """The scenario rates of a SensorLoop: np.outer of its axes and the profile, bit for bit."""
+    import numpy as np
+
+    from mems_gyro_core import fast_engine
+    from mems_gyro_core.sensor_loop import SensorLoop
+    over = {'sensor.axes': axes, 'noise.enabled': True, 'imu.rate_hz': 1000.0,
+            'imu.mounting_rpy_rad': [0.01, -0.02, 0.03] if misaligned else [0.0] * 3,
+            'imu.misalignment_rad': [1e-3, -2e-3, 3e-3, 4e-3, -5e-3, 6e-3] if misaligned
+            else [0.0] * 6}
+    cfg = r1_cfg.with_values(over)
+    loop = SensorLoop(cfg)
+    loop.start(0)
+    table = fast_engine.RateTable(loop.designs[0])
+    k0, k1 = 1_000, 70_000
+    want = np.outer(loop.matrix[:, 2], table.rates(k0, k1))
+    got = loop.rates(k0, k1)
+    assert got.shape == want.shape
+    assert (np.asarray(got).view(np.int64) == want.view(np.int64)).all()
+    ref = fast_engine.LoopStream(loop.designs, imu_rate_hz=1000.0)
+    n = 250_000
+    chunks = loop.advance(round(n * loop.timebase.period_ns) - 1, n)
+    imu = ref.advance(np.outer(loop.matrix[:, 2], table.rates(0, loop.stream.k))).imu
+    assert loop.stream.k == n and len(chunks) == 1
+    rate = np.asarray(imu.rate)
+    want_w = rate.T if axes == 3 else np.column_stack([0.0 * rate[0], 0.0 * rate[0], rate[0]])
+    assert np.array_equal(chunks[0].angular, want_w) and len(want_w) > 100

@@ -112,6 +112,7 @@ class GyroSensorNode(Node):
         self.pacer: Optional[WallPacer] = None
         self.failure: Optional[str] = None
         self._started = False
+        self._pending = False      # the last tick left samples it may simulate (its budget)
         self._behind_since: Optional[float] = None
         self._rejected_reported = 0
         self._last_report = time.monotonic()
@@ -204,6 +205,7 @@ class GyroSensorNode(Node):
         if target is None:
             return
         t0 = time.perf_counter()
+        self._pending = False
         while not self.loop.done:
             k = self.loop.stream.k
             try:
@@ -212,14 +214,23 @@ class GyroSensorNode(Node):
                 self.fail(f'{type(exc).__name__}: {exc}')
                 return
             for c in chunks:
-                for data in self.codec.pack_many(c.stamps_ns, c.angular):
-                    self.imu_pub.publish(data)
-            if self.loop.stream.k == k or time.perf_counter() - t0 > TICK_BUDGET_S:
+                self._publish_imu(self.codec.pack_many(c.stamps_ns, c.angular))
+            if self.loop.stream.k == k:
+                break
+            if time.perf_counter() - t0 > TICK_BUDGET_S:
+                self._pending = True
                 break
         busy = time.perf_counter() - t0
         self.meter.add_busy(int(busy * 1e9))
         self.meter.mark(time.monotonic_ns(), self.loop.simulated_ns)
         self._warn_if_behind(target)
+
+    def _publish_imu(self, messages) -> None:
+        """Publish a chunk's CDR messages in order: Publisher.publish's bytes path, one hold."""
+        handle = self.imu_pub.handle
+        with handle:
+            for data in messages:
+                handle.publish_raw(data)
 
     def lag_ns(self) -> int:
         """How far the loop trails where the clock (and input) would let it be."""
@@ -330,7 +341,13 @@ class GyroSensorNode(Node):
             self.get_logger().error(message)
 
     def idle_timeout(self) -> float:
-        return self.cfg.sensor.update_period_s
+        """
+        Return how long the executor may wait for an event before the next tick [s].
+
+        Zero when the last tick stopped on its budget with samples left it may
+        simulate (behind its pace, or flat out); else the update period.
+        """
+        return 0.0 if self._pending else self.cfg.sensor.update_period_s
 
     def finish(self) -> None:
         """End the run: a last report, and every imu/data_raw message acknowledged."""
