@@ -230,8 +230,8 @@ class LaneArrays:
         n_out_c = np.zeros(1, dtype=np.int64)
         na, nb, n_tr = advance_lanes(
             (0,) * width, (0,) * self.nc, (0,) * self.nl, (0,) * self.nb, (0,) * self.nd,
-            k0, nk, m0, m1, self.n_phase, self.block, self.stale, self.addon, self.noise,
-            self.drift, self.period_s, self.outputs.samples_per_output,
+            k0, nk, m0, m1, self.n_phase, self.block, self.stale, self.addon,
+            (0,) * int(self.noise), self.drift, self.period_s, self.outputs.samples_per_output,
             self.imu_outputs.samples_per_output, sched, self.cf, self.tab, self.st, self.rng,
             self.rng_d, self.ring, rates, rates.shape[1] > 1 or self.members == 1, out_a, out_b,
             *dv.switches(), temps, temps.shape[1] > 1, dv.dev, dv.rng_c, dv.phase_cs,

@@ -45,7 +45,7 @@ def sos_from_tf(b: Sequence[float], a: Sequence[float]) -> List[Section]:
 class SOSFilter:
     """y = H(z) x, stepped per sample."""
 
-    __slots__ = ('sections', 'state')
+    __slots__ = ('sections', 'state', '_pairs')
 
     def __init__(self, sections: Sequence[Section]):
         # a coefficient may also be a numpy array of shape (M,): an ensemble's
@@ -53,6 +53,8 @@ class SOSFilter:
         self.sections = [tuple(c if isinstance(c, np.ndarray) and c.ndim else float(c)
                                for c in s) for s in sections]
         self.state = [[0.0, 0.0] for _ in self.sections]
+        # each section with its state, paired once: step runs every sample of every filter
+        self._pairs = tuple(zip(self.sections, self.state))
 
     def reset(self) -> None:
         for st in self.state:
@@ -61,7 +63,7 @@ class SOSFilter:
 
     def step(self, x: float) -> float:
         # elementwise arithmetic only: the same code steps an ensemble's (M,) arrays
-        for sec, z in zip(self.sections, self.state):
+        for sec, z in self._pairs:
             x, z[0], z[1] = sos_section(sec, z[0], z[1], x)
         return x
 

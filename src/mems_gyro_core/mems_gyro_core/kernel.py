@@ -107,8 +107,10 @@ X_N, X_W1, X_W2, X_RATE, N_X = range(5)
 #: lane widths a call may have: a call computes W lanes (its members, then idle
 #: lanes of zero coefficients and state, which stay exactly zero); W is a
 #: compile-time constant (the length of a tuple argument), so the lane loop has
-#: no remainder and the compiler knows how far apart the rows of a lane array are
-LANE_WIDTHS = (4, 16, 64)
+#: no remainder and the compiler knows how far apart the rows of a lane array are.
+#: A single gyro gets W = 1: its sample is one dependency chain, which idle
+#: lanes beside it would only slow down (by a quarter, in R1 with noise)
+LANE_WIDTHS = (1, 4, 16, 64)
 LANES = LANE_WIDTHS[-1]
 # rows of the outputs: estimates (A, with the drive loop's at the end) and imu (B)
 A_CONV_R, A_CONV_Q, A_RATE, A_QUAD, A_DAMP, A_DFREQ, A_DERR, N_A = range(8)
@@ -245,6 +247,12 @@ def _rows16(b, r, m):  # pragma: no cover - compiled
 
 
 @jit_inline
+def _tab(W, b, ot, t, p, r, m):  # pragma: no cover - compiled
+    """Row r of drive phase p's tables for lane m: in place for one lane, else b's copy."""
+    return t[p, r, m] if W == 1 else b[ot + r, m]
+
+
+@jit_inline
 def _draw3(g, b, r0, L):  # pragma: no cover - compiled
     """Three normals of each lane's generator (words in ``g``) into rows r0 .. r0 + 2 of ``b``."""
     for m in range(L):
@@ -343,15 +351,16 @@ def _sample_driven(W, nc_t, nl_t, nb_t, nd_t, noise_on, b):  # pragma: no cover 
 
 
 @jit_inline
-def _sample(W, nc_t, nl_t, nb_t, adc_t, lim_t, k, drift, period_s, noise_on, b, nt_t=(),
-            meas=0.0):  # pragma: no cover - compiled
+def _sample(W, nc_t, nl_t, nb_t, adc_t, lim_t, k, drift, period_s, noise_on, b, t, p,
+            nt_t=(), meas=0.0):  # pragma: no cover - compiled
     """
     One loop sample of lanes 0..W-1, in the engine's order, on the lane buffer ``b``.
 
     ``b`` holds, one column per lane, the coefficients (rows from 0), the
     state (from :func:`state_row0`), this sample's inputs (from
     :func:`input_row0`) and this drive phase's tables (from
-    :func:`table_row0`), all at compile-time offsets.  A function of its own,
+    :func:`table_row0`; one lane reads drive phase ``p``'s row of ``t`` in
+    place, :func:`_tab`), all at compile-time offsets.  A function of its own,
     so that none of its values outlive the lane loop.  The add-on's
     arithmetic runs even with the add-on off, on zero coefficients: it
     reaches nothing (its compensations are never applied), and a lane loop
@@ -386,24 +395,28 @@ def _sample(W, nc_t, nl_t, nb_t, adc_t, lim_t, k, drift, period_s, noise_on, b, 
             y_si = _adc(y_si, b[C_ADC_INV, m], b[C_ADC_LSB, m], b[C_ADC_MIN, m], b[C_ADC_MAX, m])
         # controller.step: compensator, u = u_C - f_hat, demodulator
         xc = _filter(b, _c_in(y_si, b[C_INV_Q0, m]), cs, st_c, nc, m)
-        u, force, uc_si = _c_out(xc, b[o + S_THR, m], b[o + S_THQ, m], b[ot + T_FR, m],
-                                 b[ot + T_FQ, m], b[C_FORCE_UNIT, m])
+        u, force, uc_si = _c_out(xc, b[o + S_THR, m], b[o + S_THQ, m],
+                                 _tab(W, b, ot, t, p, T_FR, m), _tab(W, b, ot, t, p, T_FQ, m),
+                                 b[C_FORCE_UNIT, m])
         if len(lim_t) > 0:
             u, force = _flim(u, b[C_UMAX, m], b[C_FORCE_UNIT, m])
-        xr, xq = _demod_in(u, b[ot + T_DR, m], b[ot + T_DQ, m])
+        xr, xq = _demod_in(u, _tab(W, b, ot, t, p, T_DR, m), _tab(W, b, ot, t, p, T_DQ, m))
         b[o + S_ACR, m] += _filter(b, xr, sec_l, st_r, nl, m)
         b[o + S_ACQ, m] += _filter(b, xq, sec_l, st_q, nl, m)
-        # plant.advance (w_xy (1 + 0 k T) is w_xy exactly: without drift, the same bits)
+        # plant.advance (SensePlant.advance drifts w_xy only with a drift, so does this)
+        w_xy = b[C_WXY, m] if drift == 0.0 else _drift(b[C_WXY, m], drift, k, period_s)
         b[o + S_Y, m], b[o + S_V, m] = _advance(
             (b[C_A11, m], b[C_A12, m], b[C_A21, m], b[C_A22, m], b[C_B1, m], b[C_B2, m]),
             (b[C_L11, m], b[C_L21, m], b[C_L22, m]),
             (b[C_INV_FORCE_P, m], b[C_INV_W0_P, m], b[C_DXY, m], b[C_X, m]),
-            _drift(b[C_WXY, m], drift, k, period_s), y, v, force, b[ox + X_RATE, m],
-            (b[ot + T_FC0, m], b[ot + T_FC1, m]), (b[ot + T_FS0, m], b[ot + T_FS1, m]),
+            w_xy, y, v, force, b[ox + X_RATE, m],
+            (_tab(W, b, ot, t, p, T_FC0, m), _tab(W, b, ot, t, p, T_FC1, m)),
+            (_tab(W, b, ot, t, p, T_FS0, m), _tab(W, b, ot, t, p, T_FS1, m)),
             noise_on, b[ox + X_W1, m], b[ox + X_W2, m])
         # add-on.step
         eb = _filter(b, _a_in(uc_si, b[C_INV_FORCE_A, m]), sec_b, st_b, nb, m)
-        rh, qh = _law(b[o + S_RH, m], b[o + S_QH, m], b[ot + T_LR, m], b[ot + T_LQ, m], eb)
+        rh, qh = _law(b[o + S_RH, m], b[o + S_QH, m], _tab(W, b, ot, t, p, T_LR, m),
+                      _tab(W, b, ot, t, p, T_LQ, m), eb)
         b[o + S_RH, m] = rh
         b[o + S_QH, m] = qh
         b[o + S_AAR, m] += rh
@@ -432,7 +445,7 @@ def _rebuild_tables(t, dev, phase_cs, n_phase, m0, L):  # pragma: no cover - com
 
 @jit_kernel
 def advance_lanes(lanes_t, nc_t, nl_t, nb_t, nd_t, k0, nk, m0, m1, n_phase, block, stale,
-                  addon_on, noise_on, drift, period_s, r_a, r_b, sched, cf, tab, st, rng, rng_d,
+                  addon_on, noise_t, drift, period_s, r_a, r_b, sched, cf, tab, st, rng, rng_d,
                   ring, rates, rate_per_lane, out_a, out_b, adc_t, lim_t, nf_t, upd_every,
                   carrier_on, deg_k,
                   deg_d, temps, temp_per_lane, dev, rng_c,
@@ -446,7 +459,9 @@ def advance_lanes(lanes_t, nc_t, nl_t, nb_t, nd_t, k0, nk, m0, m1, n_phase, bloc
     demodulator low-pass, of the band-pass and of the drive's I/Q low-pass, 0
     without the drive loop (a tuple's length is part of its type, so each
     count is a compile-time constant, the section loops unroll and a drive
-    loop that is off compiles to nothing); ``rng_d`` holds the drive noise
+    loop that is off compiles to nothing); ``noise_t``'s length (0 or 1)
+    switches the noise, so that the measurement's ``y + noise`` is no select
+    on the loop's critical chain; ``rng_d`` holds the drive noise
     streams' words (read only with the drive loop).  ``cf`` (:func:`coefficient_rows` rows),
     ``tab`` and ``st`` (:func:`state_rows` rows) hold every lane's
     coefficients, tables and state, ``rng`` its generator's four words,
@@ -479,6 +494,7 @@ def advance_lanes(lanes_t, nc_t, nl_t, nb_t, nd_t, k0, nk, m0, m1, n_phase, bloc
     ``out_t[i, 0|1, m]``; the third number returned counts them.
     """
     W = len(lanes_t)
+    noise_on = len(noise_t) > 0
     L = m1 - m0
     if L > W or L < 1:
         raise ValueError('advance_lanes: 1 to W lanes per call')
@@ -593,11 +609,12 @@ def advance_lanes(lanes_t, nc_t, nl_t, nb_t, nd_t, k0, nk, m0, m1, n_phase, bloc
         if nd:
             _sample_driven(W, nc_t, nl_t, nb_t, nd_t, noise_on, b)
         else:
-            for r in range(N_TAB):
-                for m in range(W):
-                    b[ot + r, m] = t[p, r, m]
-            _sample(W, nc_t, nl_t, nb_t, adc_t, lim_t, k, drift, period_s, noise_on, b, nt_t,
-                    1.0 if nt and k % t_window >= t_settle else 0.0)
+            if W > 1:     # one lane reads the tables in place (_tab)
+                for r in range(N_TAB):
+                    for m in range(W):
+                        b[ot + r, m] = t[p, r, m]
+            _sample(W, nc_t, nl_t, nb_t, adc_t, lim_t, k, drift, period_s, noise_on, b, t, p,
+                    nt_t, 1.0 if nt and k % t_window >= t_settle else 0.0)
         # -- output intervals closing at this sample (OutputDecimator.push)
         ca += 1
         if ca == la:
