@@ -38,8 +38,8 @@ from mems_gyro_nodes.wire import StampedCodec, WRENCH_DOUBLES
 SLOW_WATCHDOG = {'loop_timeout_s': 60.0, 'wait_for_observers': 0, 'noise.enabled': False}
 LONG_RUN = {**SLOW_WATCHDOG, 'duration_s': 1.0}
 LOST = re.compile(r'\[FATAL\] \[(\d+\.\d+)\] \[(\w+)\]: lost peer (\w+)(, \w+)*: '
-                  r'(?:its process on this host ended .*? it fed|its publisher of) (\S+) '
-                  r'.*last sample seen: sample (\d+)')
+                  r'(?:its process on this host stopped or ended .*? it fed|its publisher of) '
+                  r'(\S+) .*last sample seen: sample (\d+)')
 
 
 def _wait_running(probe, graph, n: int = 5, timeout: float = 90.0) -> None:
@@ -69,11 +69,14 @@ def test_killed_node_is_named_by_every_survivor_within_a_second_or_so(graph, pro
               'adaptive_addon': ('force_balance',), 'scenario': ('plant',)}[victim]
     for name in direct:
         assert detections[name][1] == victim, detections
-    # the bound, far below loop_timeout_s (60 s) and the 5 s lease: the liveness lock saw
-    # it, not the watchdog nor DDS (measured: 0.05-0.2 s)
-    assert max(d for d, _ in detections.values()) < 1.5, detections
+    # the bound for its peers, far below loop_timeout_s (60 s) and the 5 s lease: the
+    # liveness lock saw it, not the watchdog nor DDS (measured: 0.13-0.39 s); a node further away
+    # learns it from the peer that stopped because of it (that peer frees its lock as it fails)
+    assert max(detections[n][0] for n in direct) < 1.5, detections
+    assert max(d for d, _ in detections.values()) < 5.0, detections
     for name in direct:
-        assert 'its process on this host ended' in procs[name].output(), procs[name].output()
+        assert 'its process on this host stopped or ended' in procs[name].output(), \
+            procs[name].output()
 
 
 def test_stopped_process_is_lost_too(graph, probe):

@@ -16,19 +16,20 @@
 The Fast DDS settings every node process runs with: a lease that load cannot break, fast repair.
 
 Fast DDS keeps a remote participant for its lease duration (20 s by
-default) after it last heard from it.  A short lease would make a killed
+default) after it last heard from it. A short lease would make a killed
 peer known soon, but it also runs out for a live process that a loaded
 machine starves of CPU for as long: with a lease of 1 s, force_balance
 dropped a live adaptive_addon here mid-run (load average 28), and the
-samples in flight to it were lost.  The nodes announce a 5 s lease (an
-announcement every 0.5 s: ten chances per lease; every participant announces
-to every other, so this traffic grows as the square of the processes, 16 for
-K = 4 gyros): a peer on another host that dies is dropped within about 5 s; on one host, death is seen within 0.1 s through the
-liveness locks of :mod:`mems_gyro_nodes.liveness`, which no load delays.  A
+samples in flight to it were lost. The nodes announce a 5 s lease (an
+announcement every 0.5 s: ten chances per lease; every participant
+announces to every other, so this traffic grows as the square of the
+processes, 16 for K = 4 gyros): a peer on another host that dies is dropped
+within about 5 s; on one host, death is seen within 0.1 s through the
+liveness locks of :mod:`mems_gyro_nodes.liveness`, which no load delays. A
 reliable writer repairs what a reader missed on its heartbeat; 100 ms
-instead of the default 3 s keeps a repair short.  The profile is the
-default one of the process, so it takes effect only where the user gave
-none (``FASTDDS_DEFAULT_PROFILES_FILE``); ROS QoS from the code still applies.
+instead of the default 3 s keeps a repair short. The profile is the default
+one of the process, so it takes effect only where the user gave none
+(``FASTDDS_DEFAULT_PROFILES_FILE``); ROS QoS from the code still applies.
 
 Discovery stays on this host unless the user opens it: a node started
 without ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (nor the older

@@ -17,6 +17,7 @@ import time
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 from mems_gyro_core.design import build_design, LoopDesign
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -150,6 +151,7 @@ class LoopNode(Node, ABC):
         try:
             pub.publish(data)
         except Exception as first:  # rclpy raises RCLError('... cannot publish data')
+            self._stop_if_shut_down()
             self._publish_under_back_pressure(pub, data, first)
         if self.link is not None:
             self.link.deliver(self._topic_names[pub], data)
@@ -163,11 +165,23 @@ class LoopNode(Node, ABC):
                 pub.publish(data)
                 return
             except Exception as exc:
+                self._stop_if_shut_down()
                 if time.monotonic() > deadline:
                     self.fail(f'{pub.topic_name}: could not publish for '
                               f'{self.cfg.loop_timeout_s} s: {exc} (a reliable subscriber stopped '
                               'reading: a stuck recorder or probe?)')
                     raise
+
+    def _stop_if_shut_down(self) -> None:
+        """
+        Raise ExternalShutdownException once the context is shut down (SIGINT, SIGTERM).
+
+        A publish then fails at once ('publisher's context is invalid'), which
+        is no back-pressure to wait out: retrying it kept an interrupted
+        force_balance spinning for ``loop_timeout_s``.
+        """
+        if not self.context.ok():
+            raise ExternalShutdownException()
 
     def check_single_publisher(self, topic: str, role: str) -> bool:
         """Fail when a second node publishes a loop topic this node consumes."""
@@ -235,8 +249,8 @@ class LoopNode(Node, ABC):
         topics = ', '.join(t for _, t in lost)
         last = f'sample {k - 1}' if k > 0 else 'none (before sample 0)'
         if all(p in self._peers.ended for p, _ in lost):
-            what = (f'its process on this host ended (the liveness lock it held is free); it fed '
-                    f'{topics}')
+            what = (f'its process on this host stopped or ended (the liveness lock it held is '
+                    f'free); it fed {topics}')
         else:
             what = f'its publisher of {topics} is gone (the process died or was killed?)'
         self.fail(f'lost peer {names}: {what}; last sample seen: {last}; waiting for '
@@ -267,9 +281,19 @@ class LoopNode(Node, ABC):
                   'skipped, stopping the graph')
 
     def fail(self, why: str) -> None:
+        """
+        Stop this node, saying why, and free its liveness lock at once.
+
+        The node takes no further part in the loop: its peers on this host
+        learn it from the lock now, not when its process has finished its
+        teardown (2.3 s once under load).
+        """
         if self.failure is None:
             self.failure = why
             self.get_logger().fatal(why)
+            alive = getattr(self, '_alive', None)
+            if alive is not None:
+                alive.release()
 
     def finish(self) -> None:
         if not self.done:
