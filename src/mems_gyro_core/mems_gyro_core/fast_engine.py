@@ -476,19 +476,53 @@ def profile_values(sc, sampler: ScenarioSampler, j0: int, j1: int) -> np.ndarray
 
 
 @jit_kernel
+def _stamp(k, period_ns):  # pragma: no cover - compiled
+    """Return stamp(k) = rint(k * period_ns): the one expression every sample's time comes from."""
+    return np.int64(np.rint(k * period_ns))
+
+
+@jit_kernel
+def _first_at(k0, period_ns, s, lo, hi):  # pragma: no cover - compiled
+    """
+    Return the first i in [lo, hi] with stamp(k0 + i) >= s (hi if none below it).
+
+    Requires lo == 0 or stamp(k0 + lo - 1) < s.  stamp is non-decreasing in k (a product by a
+    positive float and rint are monotone), so the guess from the inverse only saves steps: the
+    two walks that follow it decide on stamp itself, so the segment split falls between the
+    very samples a per-sample walk would put on either side of ``s``.
+    """
+    i = np.int64(np.ceil((s - 0.5) / period_ns)) - k0
+    i = min(max(i, lo), hi)
+    while i > lo and _stamp(k0 + i - 1, period_ns) >= s:
+        i -= 1
+    while i < hi and _stamp(k0 + i, period_ns) < s:
+        i += 1
+    return i
+
+
+@jit_kernel
 def _hold(k0, period_ns, stamps, values, out):  # pragma: no cover - compiled
     """
     RateHold: out[i] = the value of the last scenario sample stamped at or before stamp(k0 + i).
 
     stamp(k) = rint(k * period_ns) (round half to even, like Python's round and numpy's rint);
-    ``stamps`` starts at or before stamp(k0) and ends after the last stamp.
+    a sample before stamps[0] holds values[0], one at or after stamps[-1] holds values[-1]
+    (RateTable passes stamps that start at or before stamp(k0) and end after the last sample).
+    Each held segment's first and last sample are found once (:func:`_first_at`) and the
+    segment is filled by one slice assignment: rounding every sample's time was gyro_sensor's
+    main overhead over the kernel (issue 9).
     """
+    n = out.shape[0]
+    last = stamps.shape[0] - 1
+    i = 0
     j = 0
-    for i in range(out.shape[0]):
-        ts = np.int64(np.rint((k0 + i) * period_ns))
-        while stamps[j + 1] <= ts:
+    while i < n:
+        ts = _stamp(k0 + i, period_ns)
+        while j < last and stamps[j + 1] <= ts:
             j += 1
-        out[i] = values[j]
+        end = n if j == last else _first_at(k0, period_ns, stamps[j + 1], i + 1, n)
+        out[i:end] = values[j]       # a fill numba vectorises (a scalar loop it did not)
+        i = end
 
 
 class RateTable:
