@@ -44,7 +44,10 @@ from .params import ConfigError, GyroConfig
 from .perturbation import pad_coefficients
 from .results import EnsembleResult, Stream
 
-_STACKED_MODULES = ('mems_gyro_core.blocks', 'mems_gyro_core.filters')
+#: where the stacked step objects are defined: the modules behind ``blocks``, and ``filters``
+_STACKED_MODULES = tuple(f'mems_gyro_core.{m}' for m in (
+    'adaptive_addon', 'block_types', 'blocks', 'demodulator', 'filters', 'force_balance',
+    'noise_source', 'rate_hold', 'sense_plant'))
 
 
 # ---------------------------------------------------------------------------

@@ -21,7 +21,7 @@ sample the two place in different segments shows up as a mismatch.
 """
 
 from hypothesis import given, HealthCheck, settings, strategies as st
-from mems_gyro_core import fast_engine
+from mems_gyro_core import fast_engine, rate_table
 import numpy as np
 
 
@@ -40,7 +40,7 @@ def both(k0, period_ns, stamps, n):
     values = np.arange(1.0, len(stamps) + 1.0)       # one value per segment: a shift shows
     want, got = np.full(n, np.nan), np.full(n, np.nan)
     hold_per_sample(k0, period_ns, stamps, values, want)
-    fast_engine._hold(k0, period_ns, stamps, values, got)
+    rate_table._hold(k0, period_ns, stamps, values, got)
     return want, got
 
 
