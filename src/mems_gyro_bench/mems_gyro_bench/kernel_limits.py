@@ -50,7 +50,7 @@ from mems_gyro_core.normals import pcg64_states, standard_normal
 import numpy as np
 
 _INLINED = ('_sos', '_measure', '_drift', '_advance', '_c_in', '_c_out', '_demod_in', '_a_in',
-            '_law')
+            '_law', '_tab')
 _HELPERS = ('_section', '_filter', 'state_row0', 'input_row0', 'table_row0',
             'coefficient_rows', 'state_rows')
 
@@ -166,9 +166,13 @@ def _call(sample, lanes, k: int, buf) -> None:
     the kernel (a tuple argument ending in ``_t``) is passed empty: off, as
     R1 runs; an argument with a default keeps it.
     """
+    ot = _plain(kernel.table_row0)(lanes.nc, lanes.nl, lanes.nb)
+    # one lane reads its drive phase's tables in place (kernel._tab): a view of the buffer's
+    # table rows as the (phase, row, lane) array, phase 0 being the one the caller wrote
     given = {'W': 1, 'nc_t': (0,) * lanes.nc, 'nl_t': (0,) * lanes.nl, 'nb_t': (0,) * lanes.nb,
              'k': k, 'drift': lanes.drift, 'period_s': lanes.period_s,
-             'noise_on': lanes.noise, 'b': buf}
+             'noise_on': lanes.noise, 'b': buf, 't': buf[ot:ot + kernel.N_TAB][None, :, :],
+             'p': 0}
     params = inspect.signature(sample).parameters.values()
     sample(**{p.name: given.get(p.name, ()) for p in params
               if p.name in given or p.default is inspect.Parameter.empty})
