@@ -14,11 +14,14 @@
 """
 Nothing left behind: after a killed node, no project process and no Fast DDS file of a dead one.
 
-The survivors leave by themselves (exit 1) and remove their own Fast DDS
-files; the killed node's files stay until ``clean_shm`` (the command demo
-and bench call) removes them, and it removes nothing a live process uses.
-A graph started by hand and interrupted (Ctrl-C: SIGINT to every node)
-leaves nothing at all, without ``clean_shm``.
+On the default LOCALHOST range the nodes use no shared memory at all
+(``mems_gyro_nodes.dds_profile``): a killed node leaves no file in
+/dev/shm. With a Fast DDS profile of the user's, shared memory is back; the
+survivors then leave by themselves (exit 1) and remove their own files, and
+the killed node's files stay until ``clean_shm`` (the command demo and
+bench call) removes them, which removes nothing a live process uses. A
+graph started by hand and interrupted (Ctrl-C: SIGINT to every node) leaves
+nothing at all, without ``clean_shm``.
 """
 
 from __future__ import annotations
@@ -29,8 +32,13 @@ import subprocess
 import time
 
 from graph_cases import args_for, NODES
+from mems_gyro_nodes import dds_profile
 from mems_gyro_testing import find_executable, shm_files_of, shm_in_use, shm_snapshot
 from test_graph_faults import _wait_running
+
+#: the run of the tests below: long enough to be killed or interrupted mid-run
+RUNNING = {'duration_s': 1.0, 'noise.enabled': False, 'loop_timeout_s': 60.0,
+           'wait_for_observers': 0}
 
 
 def _files(names, of):
@@ -46,13 +54,11 @@ def _group_alive(pid: int) -> bool:
     return True
 
 
-def test_after_a_killed_node_nothing_of_the_run_is_left(graph, probe, ros_domain):
-    before = shm_snapshot()
-    over = {'duration_s': 1.0, 'noise.enabled': False, 'loop_timeout_s': 60.0, 'wait_for_observers': 0}
-    procs = {n: graph.start_node(n, args=args_for(over)) for n in NODES}
+def _killed_plant_run(graph, probe, env=None) -> dict:
+    """Run the graph, SIGKILL the plant mid-run, wait for every survivor to leave on its own."""
+    procs = {n: graph.start_node(n, args=args_for(RUNNING), env=env) for n in NODES}
     _wait_running(probe, graph)
-    plant_files = shm_files_of(procs['plant'].pid) - before
-    assert plant_files, 'the plant maps Fast DDS files'
+    files = {n: shm_files_of(p.pid) for n, p in procs.items()}
     procs['plant'].send_signal(signal.SIGKILL)
     assert probe.spin_until(lambda: all(p.returncode is not None for p in procs.values()), 30), \
         graph.report()
@@ -60,6 +66,31 @@ def test_after_a_killed_node_nothing_of_the_run_is_left(graph, probe, ros_domain
         p.wait(10)
         assert not _group_alive(p.pid), f'{p.name}: a process of its group is still running'
     assert [procs[n].returncode for n in NODES] == [1, -signal.SIGKILL, 1, 1], graph.report()
+    return files
+
+
+def test_the_nodes_use_no_shared_memory_and_a_killed_one_leaves_no_file(graph, probe):
+    """LOCALHOST over UDP loopback: not one Fast DDS file in /dev/shm belongs to a node."""
+    before = shm_snapshot()
+    files = _killed_plant_run(graph, probe)
+    for name, mapped in files.items():
+        assert not {f for f in mapped if f.startswith(('fastdds', 'fastrtps', 'sem.fastdds'))}, \
+            (name, sorted(mapped))
+    probe.shutdown()
+    for _ in range(10):    # the probe's own files (it runs on shared memory) go with it
+        left = (shm_snapshot() - before) - shm_in_use()
+        if not left:
+            break
+        time.sleep(0.3)
+    assert not left, f'left in /dev/shm by the run: {sorted(left)}'
+
+
+def test_after_a_killed_node_clean_shm_removes_what_it_left(graph, probe, ros_domain):
+    """With a user's profile (shared memory on), the dead node's files go with ``clean_shm``."""
+    before = shm_snapshot()
+    env = {**ros_domain.env, dds_profile.ENV: dds_profile.PROFILE_FILE}
+    plant_files = _killed_plant_run(graph, probe, env)['plant'] - before
+    assert plant_files, 'with this profile the plant maps Fast DDS files'
     left = (shm_snapshot() - before) & plant_files
     assert left, 'SIGKILL leaves the killed participant files behind'
     # a live participant that talked to the dead one keeps its segment mapped: the probe here
@@ -83,11 +114,11 @@ def test_after_a_killed_node_nothing_of_the_run_is_left(graph, probe, ros_domain
     assert not still - shm_in_use(), f'left without a live owner: {sorted(still - shm_in_use())}'
 
 
-def test_graph_interrupted_by_hand_leaves_no_process_and_no_file(graph, probe):
+def test_graph_interrupted_by_hand_leaves_no_process_and_no_file(graph, probe, ros_domain):
+    """Shared memory on (a user's profile), so that there are files the nodes must remove."""
     before = shm_snapshot()
-    over = {'duration_s': 1.0, 'noise.enabled': False, 'loop_timeout_s': 60.0,
-            'wait_for_observers': 0}
-    procs = {n: graph.start_node(n, args=args_for(over)) for n in NODES}
+    env = {**ros_domain.env, dds_profile.ENV: dds_profile.PROFILE_FILE}
+    procs = {n: graph.start_node(n, args=args_for(RUNNING), env=env) for n in NODES}
     _wait_running(probe, graph)
     theirs = set().union(*(shm_files_of(p.pid) for p in procs.values())) - before
     assert theirs, 'the nodes map Fast DDS files'

@@ -36,8 +36,8 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    # the Fast DDS profile every node loads (mems_gyro_nodes.dds_profile)
-    package_data={package_name: ['fastdds_profile.xml']},
+    # the Fast DDS profiles the nodes load (mems_gyro_nodes.dds_profile)
+    package_data={package_name: ['fastdds_profile.xml', 'fastdds_localhost_profile.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages',
             ['resource/' + package_name]),

@@ -21,7 +21,7 @@ A bare rclpy ping-pong: the round-trip ceiling the lockstep graph is measured ag
 ``sense/control_force``) stamped alike, and ping sends the next one only
 when the answer to the last has arrived: strict lockstep, one round trip per
 loop sample, nothing else.  QoS as the graph's loop topics: reliable,
-KEEP_ALL, volatile.
+KEEP_ALL, volatile; the nodes' Fast DDS set-up (``mems_gyro_nodes.dds_profile``).
 
 Variants (so the bench can put the graph beside each):
 
@@ -265,6 +265,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if not args.inprocess and not args.role:
         ap.error('give --role ping|pong or --inprocess')
     _pin(args.cpu)
+    # the DDS set-up of the graph's nodes (lease, heartbeat, LOCALHOST over UDP loopback)
+    from mems_gyro_nodes.dds_profile import use_node_profile
+    use_node_profile()
     import rclpy
     from rclpy.context import Context
     ctx = Context()

@@ -37,6 +37,23 @@ without ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (nor the older
 joins, or disturbs, a robot's graph on the network by accident;
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (and ``ROS_STATIC_PEERS`` for
 hosts beyond the subnet) opens it.
+
+On ``LOCALHOST`` the nodes talk over UDP loopback only, without Fast
+DDS's shared-memory transport. rmw_fastrtps adds that transport to every
+``LOCALHOST`` participant, whatever the profile says, so the node sets the
+range to ``SYSTEM_DEFAULT`` and loads ``fastdds_localhost_profile.xml``,
+which is rmw_fastrtps's ``LOCALHOST`` set-up (no multicast, initial peers
+127.0.0.1 over 32 participant ports) less the shared memory. What the
+shared memory cost here: its segments and port queues are files in
+/dev/shm that a killed process leaves behind and that other processes'
+clean-ups may take, and twice in one CI run here a live graph broke in a
+way only they explain: a plant whose endpoints two peers never discovered
+in 20 s while it discovered theirs (as if they could not open its
+segment), and a sample that force_balance sent and the plant never got
+(RELIABILITY.md rows 78-79). UDP loopback loses nothing that reliability
+does not repair, and costs the lockstep what BENCHMARKS.md measures.
+Other processes on ``LOCALHOST`` (``ros2 topic echo``, a recorder, a
+probe) still use shared memory among themselves and UDP with the nodes.
 """
 
 from __future__ import annotations
@@ -44,7 +61,10 @@ from __future__ import annotations
 import os
 
 RANGE_ENV = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
-PROFILE_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'fastdds_profile.xml')
+_HERE = os.path.dirname(os.path.abspath(__file__))
+PROFILE_FILE = os.path.join(_HERE, 'fastdds_profile.xml')
+#: the LOCALHOST range as rmw_fastrtps sets it up, over UDP loopback only (no shared memory)
+LOCALHOST_PROFILE_FILE = os.path.join(_HERE, 'fastdds_localhost_profile.xml')
 ENV = 'FASTDDS_DEFAULT_PROFILES_FILE'
 
 
@@ -52,10 +72,24 @@ def use_node_profile(environ=os.environ) -> str:
     """
     Point Fast DDS at the nodes' profile, and discovery at localhost, unless the user chose.
 
-    Returns the profile file in use.
+    A profile file of the user's (``FASTDDS_DEFAULT_PROFILES_FILE``) is
+    left alone with the range as given. Otherwise ``LOCALHOST`` (given, or
+    the default when neither ``ROS_AUTOMATIC_DISCOVERY_RANGE`` nor
+    ``ROS_LOCALHOST_ONLY`` is set) becomes the localhost profile on
+    ``SYSTEM_DEFAULT``, unless ``ROS_STATIC_PEERS`` names hosts to reach
+    (rmw_fastrtps adds them only to ``LOCALHOST`` and ``SUBNET``); any other
+    range keeps rmw_fastrtps's transports with the lease and heartbeat of
+    ``fastdds_profile.xml``. Returns the profile file in use.
     """
-    if not environ.get(ENV):
-        environ[ENV] = PROFILE_FILE
-    if not environ.get(RANGE_ENV) and not environ.get('ROS_LOCALHOST_ONLY'):
+    if environ.get(ENV):
+        return environ[ENV]
+    legacy = bool(environ.get('ROS_LOCALHOST_ONLY'))
+    if not environ.get(RANGE_ENV) and not legacy:
         environ[RANGE_ENV] = 'LOCALHOST'
+    peers = environ.get('ROS_STATIC_PEERS')
+    if environ.get(RANGE_ENV) == 'LOCALHOST' and not legacy and not peers:
+        environ[RANGE_ENV] = 'SYSTEM_DEFAULT'
+        environ[ENV] = LOCALHOST_PROFILE_FILE
+    else:
+        environ[ENV] = PROFILE_FILE
     return environ[ENV]

@@ -23,8 +23,13 @@ from rclpy.parameter import Parameter
 
 from .liveness import LivenessLock, lock_path
 from .messages import OUTPUT_QOS
+from .missed_events import take_unannounced
 from .peers import LoopPeers
 from .ros_params import declare_gyro_parameters
+
+
+#: how long a node goes without progress before it looks into its own loop readers [s]
+UNANNOUNCED_CHECK_S = 0.5
 
 
 class LoopFailure(RuntimeError):
@@ -83,6 +88,8 @@ class LoopNode(Node, ABC):
         self._frame = self.cfg.frame_id
         self.link = link if (link is not None and self.cfg.intra_process) else None
         self._topic_names: Dict[object, str] = {}
+        self._readers: List[Tuple[object, object]] = []   # DDS loop subscriptions, callbacks
+        self.unannounced = 0      # loop messages taken with no executor event (missed_events)
 
     # -- set-up helpers ------------------------------------------------------
     def loop_publisher(self, msg_type, topic: str, qos, peer: Union[None, str, Sequence[str]]):
@@ -124,6 +131,7 @@ class LoopNode(Node, ABC):
             self.link.subscribe(self.resolve_topic_name(topic), callback)
         else:
             sub = self.create_subscription(msg_type, topic, callback, qos, raw=True)
+            self._readers.append((sub, callback))
             if peer:
                 self._peers.add_subscription(sub, sub.topic_name, peer)
 
@@ -325,6 +333,14 @@ class LoopNode(Node, ABC):
                           'running, on this namespace and ROS_DOMAIN_ID?)')
             return
         idle = now - self._last_progress
+        if idle > UNANNOUNCED_CHECK_S and self._readers:
+            n = take_unannounced(self._readers, lambda: self.done or self.failure is not None)
+            if n:
+                self.unannounced += n
+                self.get_logger().warning(
+                    f'took {n} loop message(s) that sat in a reader {idle:.2f} s with no executor '
+                    f'event yet, waiting for {self.waiting_for} ({self.unannounced} in this run)')
+                return
         if idle > self.cfg.loop_timeout_s:
             extra = f'; rejected so far: {self.rejected}' if self.rejected else ''
             self.fail(f'stalled for {idle:.1f} s waiting for {self.waiting_for} '
