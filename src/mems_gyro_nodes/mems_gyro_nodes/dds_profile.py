@@ -43,15 +43,14 @@ DDS's shared-memory transport. rmw_fastrtps adds that transport to every
 ``LOCALHOST`` participant, whatever the profile says, so the node sets the
 range to ``SYSTEM_DEFAULT`` and loads ``fastdds_localhost_profile.xml``,
 which is rmw_fastrtps's ``LOCALHOST`` set-up (no multicast, initial peers
-127.0.0.1 over 32 participant ports) less the shared memory. What the
-shared memory cost here: its segments and port queues are files in
-/dev/shm that a killed process leaves behind and that other processes'
-clean-ups may take, and twice in one CI run here a live graph broke in a
-way only they explain: a plant whose endpoints two peers never discovered
-in 20 s while it discovered theirs (as if they could not open its
-segment), and a sample that force_balance sent and the plant never got
-(RELIABILITY.md rows 78-79). UDP loopback loses nothing that reliability
-does not repair, and costs the lockstep what BENCHMARKS.md measures.
+127.0.0.1 over 32 participant ports) less the shared memory. Its
+segments and port queues are files in /dev/shm that a killed process
+leaves behind and that other processes' clean-ups may take; over UDP
+loopback a killed node leaves nothing there, and the lockstep measured
+faster (6.4 k against 5.6 k samples/s, BENCHMARKS.md case 2 by hand).
+Shared memory was first suspected of the one-sided start-up discovery of
+RELIABILITY.md row 78; that failure reproduces over UDP as well, so it is
+not its cause (row 78 says what is known).
 Other processes on ``LOCALHOST`` (``ros2 topic echo``, a recorder, a
 probe) still use shared memory among themselves and UDP with the nodes.
 """

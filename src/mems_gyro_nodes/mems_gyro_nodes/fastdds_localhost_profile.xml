@@ -2,7 +2,7 @@
 <!-- mems_gyro nodes on ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (the default): what rmw_fastrtps
      makes of LOCALHOST (no multicast, initial peers 127.0.0.1 over 32 participant ports), less
      its shared-memory transport: every message goes over UDP loopback, so a killed node leaves
-     nothing in /dev/shm and no other process's clean-up there can cut a live graph. The lease
+     nothing in /dev/shm (and the lockstep measured faster). The lease
      and heartbeat are those of fastdds_profile.xml. mems_gyro_nodes.dds_profile loads this
      file, with the range set to SYSTEM_DEFAULT (the profile is the range), unless
      FASTDDS_DEFAULT_PROFILES_FILE or ROS_STATIC_PEERS is set. -->
