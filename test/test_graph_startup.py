@@ -81,15 +81,31 @@ def test_missing_peer_is_named_after_the_start_up_wait(graph):
 
 def test_observers_are_awaited_and_named(graph, probe):
     """wait_for_observers: 2 with one observer: the node waits, then names the topics short of one."""
-    # long enough for every peer to be there: then only the second observer is missing
-    over = {**QUIET, 'wait_for_observers': 2, 'startup_timeout_s': 20.0}
+    # long enough for every peer to be there: then only the second observer is missing. The
+    # scenario gives up first: each node's wait runs from its own start, and a peer that gave
+    # up before it would be gone from the graph by then (the CI failure of stop 16)
+    over = {**QUIET, 'wait_for_observers': 2, 'startup_timeout_s': 45.0}
     for t in ('rate_input',):
         probe.subscribe(Vector3Stamped, t, GLANCE)
-    procs = [graph.start_node(n, args=args_for(over)) for n in NODES]
-    assert probe.spin_until(lambda: all(p.returncode is not None for p in procs), 60), graph.report()
+    procs = [graph.start_node(n, args=args_for({**over, 'startup_timeout_s': 20.0}
+                                               if n == 'scenario' else over)) for n in NODES]
+    assert probe.spin_until(lambda: all(p.returncode is not None for p in procs), 90), graph.report()
     scen = procs[0].output()
     assert procs[0].returncode == 1
     assert '/rate_input: 1 of 2 observer subscription(s)' in scen, scen
+
+
+def test_a_peer_that_gave_up_first_is_named_as_gone(graph):
+    """A peer seen by the start gate, then stopped by its own shorter wait: gone, not 'yet'."""
+    over = {**QUIET, 'wait_for_observers': 0}
+    early = graph.start_node('force_balance', args=args_for({**over, 'startup_timeout_s': 8.0}))
+    plant = graph.start_node('plant', args=args_for({**over, 'startup_timeout_s': 20.0}))
+    assert early.wait(60).returncode == 1
+    r = plant.wait(60)
+    assert r.returncode == 1, r.output
+    assert ('/proof_mass/position: the subscription of force_balance is gone (listed before: '
+            'that node stopped)') in r.output, r.output
+    assert '/rate_input: no publisher of scenario yet' in r.output, r.output
 
 
 TUNED = {'tuner.enabled': True, 'perturbation.enabled': True,

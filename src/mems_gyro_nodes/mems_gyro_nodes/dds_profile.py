@@ -48,9 +48,9 @@ segments and port queues are files in /dev/shm that a killed process
 leaves behind and that other processes' clean-ups may take; over UDP
 loopback a killed node leaves nothing there, and the lockstep measured
 faster (6.4 k against 5.6 k samples/s, BENCHMARKS.md case 2 by hand).
-Shared memory was first suspected of the one-sided start-up discovery of
-RELIABILITY.md row 78; that failure reproduces over UDP as well, so it is
-not its cause (row 78 says what is known).
+Shared memory was first suspected of the start-up failure of
+RELIABILITY.md row 78, which turned out to be a race of the test; the
+nodes stay on UDP for the two reasons above.
 Other processes on ``LOCALHOST`` (``ros2 topic echo``, a recorder, a
 probe) still use shared memory among themselves and UDP with the nodes.
 """

@@ -70,6 +70,8 @@ class LoopPeers:
         self._observers = observers
         self._endpoints: List[_Endpoint] = []
         self._seen: Dict[int, Tuple[int, float]] = {}   # endpoint -> (matched, when) found
+        #: (topic, peer) pairs the start-up wait has listed once: gone again means it left
+        self._listed: Set[Tuple[str, str]] = set()
         self._local: Dict[str, Path] = {}      # peer -> its liveness lock, held at the start
         #: peers found lost because their process on this host ended (their lock is free)
         self.ended: Set[str] = set()
@@ -105,6 +107,14 @@ class LoopPeers:
             infos, matched = self._infos(e)
             side = 'subscription' if e.is_publisher else 'publisher'
             absent = [p for p in e.peers if not any(self._is_peer(i, p) for i in infos)]
+            self._listed.update((e.topic, p) for p in e.peers if p not in absent)
+            left = [p for p in absent if (e.topic, p) in self._listed]
+            if left:
+                # a peer that gave up its own wait first (each node's startup_timeout_s runs
+                # from its own start): not a peer still to come
+                out.append(f'{e.topic}: the {side} of {" or ".join(left)} is gone (listed '
+                           'before: that node stopped)')
+                continue
             if absent:
                 unnamed = sum(1 for i in infos if i.node_name == UNKNOWN_NODE)
                 extra = (f' ({unnamed} {side}(s) of a node whose name discovery has not brought '
