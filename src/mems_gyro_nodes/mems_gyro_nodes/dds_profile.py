@@ -47,7 +47,9 @@ which is rmw_fastrtps's ``LOCALHOST`` set-up (no multicast, initial peers
 segments and port queues are files in /dev/shm that a killed process
 leaves behind and that other processes' clean-ups may take; over UDP
 loopback a killed node leaves nothing there, and the lockstep measured
-faster (6.4 k against 5.6 k samples/s, BENCHMARKS.md case 2 by hand).
+faster: 6.4 k against 5.6 k samples/s, one round each of
+``python -m mems_gyro_bench --cases pingpong,graph --repeats 1`` with
+each profile.
 Shared memory was first suspected of the start-up failure of
 RELIABILITY.md row 78, which turned out to be a race of the test; the
 nodes stay on UDP for the two reasons above.

@@ -114,7 +114,9 @@ class LoopPeers:
                 # from its own start): not a peer still to come
                 out.append(f'{e.topic}: the {side} of {" or ".join(left)} is gone (listed '
                            'before: that node stopped)')
-                continue
+                absent = [p for p in absent if p not in left]
+                if not absent:
+                    continue
             if absent:
                 unnamed = sum(1 for i in infos if i.node_name == UNKNOWN_NODE)
                 extra = (f' ({unnamed} {side}(s) of a node whose name discovery has not brought '
