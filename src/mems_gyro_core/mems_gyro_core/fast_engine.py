@@ -76,7 +76,7 @@ def _streams(d: LoopDesign, out_a: np.ndarray, out_b: np.ndarray, true_means: np
     if drive:
         rows.update(zip(DRIVE_STREAM_NAMES, (K.A_DAMP, K.A_DFREQ, K.A_DERR)))
     n_a = len(out_a)
-    stamps_a = np.array([d.outputs.stamp_ns(j) for j in range(1, n_a + 1)], dtype=np.int64)
+    stamps_a = d.outputs.stamps_ns(np.arange(1, n_a + 1))
     for name in STREAM_NAMES + DRIVE_STREAM_NAMES:
         if name == 'rate_input' and len(true_means):
             streams[name] = Stream(stamps_a, true_means.copy())
@@ -84,8 +84,7 @@ def _streams(d: LoopDesign, out_a: np.ndarray, out_b: np.ndarray, true_means: np
             v = out_a[:, rows[name], :].T if member is None else out_a[:, rows[name], member]
             streams[name] = Stream(stamps_a, np.ascontiguousarray(v))
     if addon and len(out_b):
-        stamps_b = np.array([d.imu_outputs.stamp_ns(j) for j in range(1, len(out_b) + 1)],
-                            dtype=np.int64)
+        stamps_b = d.imu_outputs.stamps_ns(np.arange(1, len(out_b) + 1))
         v = out_b[:, B_RATE, :].T if member is None else out_b[:, B_RATE, member]
         streams[IMU_STREAM] = Stream(stamps_b, np.ascontiguousarray(v))
     return streams

@@ -138,7 +138,7 @@ class LoopStream:
 def _outputs(a: LaneArrays, parts, j0: int, schedule, estimates: bool) -> Outputs:
     o = np.concatenate(parts) if parts else np.empty((0, N_A if estimates else N_B, a.members))
     index = np.arange(j0 + 1, j0 + 1 + len(o), dtype=np.int64)
-    stamps = np.array([schedule.stamp_ns(int(j)) for j in index], dtype=np.int64)
+    stamps = schedule.stamps_ns(index)
     if estimates:
         return Outputs(index, stamps, o[:, A_RATE, :].T.copy(), o[:, A_QUAD, :].T.copy(),
                        o[:, A_CONV_R, :].T.copy(), o[:, A_CONV_Q, :].T.copy())

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import math
 from typing import List, Tuple
 
+import numpy as np
+
 from .loop_math import interval_end
 
 
@@ -89,6 +91,17 @@ class OutputSchedule:
 
     def stamp_ns(self, j: int) -> int:
         return int(round(j * (1e9 / self.rate_hz)))
+
+    def stamps_ns(self, j: np.ndarray) -> np.ndarray:
+        """
+        ``stamp_ns`` of every output index in ``j``, as int64, the same integers.
+
+        A Python call per output costs more than the kernel's own work at the
+        estimates' 10 kHz; the product is the same IEEE double (``j`` < 2**53)
+        and ``np.rint`` rounds half to even as ``round`` does.
+        """
+        x = np.asarray(j, dtype=np.int64).astype(np.float64) * (1e9 / self.rate_hz)
+        return np.rint(x).astype(np.int64)
 
     def outputs_in(self, samples: int) -> int:
         """How many outputs the first ``samples`` loop samples complete."""
