@@ -262,7 +262,7 @@ def _fill_tuner(cf, st, nc, nl, nb, nd, tc, td, plant) -> None:
     s0 = K.tuner_state_row0(nc, nl, nb, nd)
     st[s0 + K.TS_CENTER] = tc.initial
     st[s0 + K.TS_BOOST] = 1.0
-    st[s0 + K.TS_DK] = plant._tune_dk
+    st[s0 + K.TS_DK] = plant.tuning_delta_k
     st[s0 + K.TS_PV] = td.initial_voltage
 
 

@@ -119,6 +119,11 @@ class SensePlant:
     def coefficients(self) -> PlantCoefficients:
         return self._c
 
+    @property
+    def tuning_delta_k(self) -> float:
+        """Give the stiffness offset that the tuner's voltage holds now (0 without a tuner)."""
+        return self._tune_dk
+
     def set_temperature(self, temp_degc: float) -> None:
         """Hold a live device temperature [degC] from now on: used at the next update instants."""
         dev = self._dev
