@@ -46,6 +46,29 @@ def cpu_seconds(pid: int) -> Optional[float]:
         return None
 
 
+def context_switches(pid: int) -> Optional[Tuple[int, int]]:
+    """
+    (voluntary, involuntary) context switches of every thread of a live process; None once gone.
+
+    Summed over ``/proc/PID/task``: the DDS listener threads that take a
+    message off the socket wake and sleep as often as the executor does.
+    """
+    vol = inv = 0
+    try:
+        tasks = os.listdir(f'/proc/{pid}/task')
+    except OSError:
+        return None
+    for tid in tasks:
+        with contextlib.suppress(OSError):
+            with open(f'/proc/{pid}/task/{tid}/status') as f:
+                for line in f:
+                    if line.startswith('voluntary_ctxt_switches:'):
+                        vol += int(line.split()[1])
+                    elif line.startswith('nonvoluntary_ctxt_switches:'):
+                        inv += int(line.split()[1])
+    return vol, inv
+
+
 def rss_kib(pid: int) -> Tuple[Optional[int], Optional[int]]:
     """(VmRSS, VmHWM) of a live process in KiB."""
     rss = hwm = None

@@ -112,7 +112,7 @@ def run_recorded(params: str, duration_s: float, log_dir: str, ncpu: int = 2,
         raise RuntimeError(f'expected one plant "done" line, found {len(plants)}')
     p = plants[0]
     res = GraphResult(plants, [(q.name, q.pid) for q in graph.processes], cmds)
-    per = {n: cpu_over(s, p.started, p.done) for n, s in series.items()}
+    per = {n: cpu_over(s, p.started, p.done) for n, s in series['cpu'].items()}
     res.cpu_s = sum(per.values())
     counts = _counts(text)
     short = {t: counts.get(t, 0) for t in PER_SAMPLE if counts.get(t, 0) != p.samples}

@@ -73,6 +73,23 @@ def _scale_finding(r: Results, m: Dict[str, float]) -> List[str]:
     if cpu_max == cpu_max and cpu_max > 0:
         text += (f'So the machine can give at most {r.ncpu} cores / {cpu_max:.0f} us = '
                  f'{fmt(r.ncpu * 1e6 / cpu_max)} samples/s to the graph, whatever K. ')
+    sw = [(m.get(f'scale_{k}_switches_per_sample', nan),
+           m.get(f'scale_{k}_cpu_us_per_switch', nan)) for k in ks]
+    if all(a == a and b == b for a, b in sw):
+        text += ('Per loop sample the processes switch context ' + ' / '.join(
+            f'{a:.1f}' for a, _ in sw) + ' times (every thread), at ' + ' / '.join(
+            f'{b:.1f}' for _, b in sw) + ' us of CPU per switch')
+        more, dearer = sw[-1][0] / sw[0][0], sw[-1][1] / sw[0][1]
+        if dearer > 1.2 and dearer > more:
+            text += (f': from K = {ks[0]} to {ks[-1]} a wake-up costs x{dearer:.2f} '
+                     f'(switches per sample x{more:.2f}): the CPU grows per wake-up, not by '
+                     'more wake-ups (no hardware counters here to split it further: perf has no '
+                     'cycles or cache-misses on this VM). ')
+        elif more > 1.2:
+            text += (f': from K = {ks[0]} to {ks[-1]} the switches per sample grow '
+                     f'x{more:.2f} (the CPU per switch x{dearer:.2f}). ')
+        else:
+            text += '. '
     if not bend:
         return [text + 'It does not bend within these K.']
     a, b, gain = bend

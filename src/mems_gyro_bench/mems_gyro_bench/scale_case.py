@@ -34,22 +34,35 @@ from mems_gyro_testing import GRAPH_NODES, ProcessGroup
 
 from .config import sandbox
 from .graph_case import GraphResult, plant_runs, start_gyros
-from .procfs import cpu_seconds
+from .procfs import context_switches, cpu_seconds
 from .stats import cpu_over, fmt
 
 Series = Dict[str, List[Tuple[float, float]]]
 
 
 def sample_by_process(processes: Sequence, until: Callable[[], bool], limit_s: float,
-                      period_s: float = 0.2) -> Series:
-    """Sample each process's CPU seconds until ``until()``: {name: [(time.time(), cpu s)]}."""
-    series: Series = {p.name: [] for p in processes}
+                      period_s: float = 0.2) -> Dict[str, Series]:
+    """
+    Sample each process until ``until()``: {'cpu' | 'voluntary' | 'involuntary': series}.
+
+    Each series is {name: [(time.time(), value)]}: CPU seconds, and the
+    context switches of all its threads (a switch is what more gyros on the
+    same cores add per loop sample, besides the work itself).
+    """
+    series: Dict[str, Series] = {key: {p.name: [] for p in processes}
+                                 for key in ('cpu', 'voluntary', 'involuntary')}
     end = time.monotonic() + limit_s
     while not until() and time.monotonic() < end:
         for p in processes:
-            c = cpu_seconds(p.pid) if p.is_running() else None
+            if not p.is_running():
+                continue
+            c, sw = cpu_seconds(p.pid), context_switches(p.pid)
+            now = time.time()
             if c is not None:
-                series[p.name].append((time.time(), c))
+                series['cpu'][p.name].append((now, c))
+            if sw is not None:
+                series['voluntary'][p.name].append((now, float(sw[0])))
+                series['involuntary'][p.name].append((now, float(sw[1])))
         time.sleep(period_s)
     return series
 
@@ -70,8 +83,13 @@ def by_kind(per_process: Dict[str, float]) -> Dict[str, float]:
 
 
 def run_scaled(params: str, duration_s: float, log_dir: str, k: int,
-               ncpu: int = 2) -> Tuple[GraphResult, Dict[str, float]]:
-    """Run K namespaced gyros to their ends; the result and CPU seconds per node kind."""
+               ncpu: int = 2) -> Tuple[GraphResult, Dict[str, float], Dict[str, float]]:
+    """
+    Run K namespaced gyros to their ends.
+
+    Returns the result, CPU seconds per node kind, and the context switches
+    of all the processes over the loop's span ({'voluntary': n, 'involuntary': n}).
+    """
     overrides = {'duration_s': float(duration_s), 'noise.enabled': True}
     with sandbox() as box:
         graph = ProcessGroup(log_dir)
@@ -90,9 +108,11 @@ def run_scaled(params: str, duration_s: float, log_dir: str, k: int,
             graph.stop_all()
     res = GraphResult(plants, [(p.name, p.pid) for p in graph.processes], cmds)
     t0, t1 = min(p.started for p in plants), max(p.done for p in plants)
-    per = cpu_by_process(series, t0, t1)
+    per = cpu_by_process(series['cpu'], t0, t1)
     res.cpu_s = sum(c for c in per.values() if c == c)
-    return res, by_kind(per)
+    switches = {key: sum(c for c in cpu_by_process(series[key], t0, t1).values() if c == c)
+                for key in ('voluntary', 'involuntary')}
+    return res, by_kind(per), switches
 
 
 def measure(v: Dict[str, float], params: str, duration_s: float, ks: Sequence[int], logs: str,
@@ -100,7 +120,8 @@ def measure(v: Dict[str, float], params: str, duration_s: float, ks: Sequence[in
     """Figures of case 6 into ``v``: aggregate, per gyro, CPU per sample, per node kind."""
     from .stats import med
     for k in ks:
-        g, kinds = run_scaled(params, duration_s, os.path.join(logs, f'scale{k}'), k, ncpu)
+        g, kinds, switches = run_scaled(params, duration_s, os.path.join(logs, f'scale{k}'), k,
+                                        ncpu)
         commands.setdefault(f'scale{k}', g.commands)
         n = sum(p.samples for p in g.plants)
         v[f'scale_{k}'] = g.rate
@@ -109,6 +130,11 @@ def measure(v: Dict[str, float], params: str, duration_s: float, ks: Sequence[in
         v[f'scale_{k}_cpu_us_per_sample'] = g.cpu_us_per_sample
         for kind, c in kinds.items():
             v[f'scale_{k}_{kind}_cpu_us_per_sample'] = 1e6 * c / n
+        total = switches['voluntary'] + switches['involuntary']
+        v[f'scale_{k}_switches_per_sample'] = total / n
+        v[f'scale_{k}_involuntary_per_sample'] = switches['involuntary'] / n
+        v[f'scale_{k}_cpu_us_per_switch'] = (1e6 * g.cpu_s / total if total > 0
+                                             else float('nan'))
     k1 = ks[0]
     for k in ks:
         v[f'scale_{k}/scale_{k1}'] = v[f'scale_{k}'] / v[f'scale_{k1}']

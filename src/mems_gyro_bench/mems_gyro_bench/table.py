@@ -147,6 +147,10 @@ SCALE_ROWS = (
     ('scale_{k}_cores_busy', 'K={k}, cores the graph keeps busy (of {n})'),
     ('scale_{k}_cpu_us_per_sample', 'K={k}, CPU time per loop sample [us]'),
     ('scale_{k}_cpu/scale_1_cpu', 'K={k}, CPU per loop sample / K=1'),
+    ('scale_{k}_switches_per_sample',
+     'K={k}, context switches per loop sample (every thread of every process)'),
+    ('scale_{k}_involuntary_per_sample', 'K={k}, of them involuntary (preempted)'),
+    ('scale_{k}_cpu_us_per_switch', 'K={k}, CPU time per context switch [us]'),
 )
 
 #: rows after case 6 (gyro_sensor, the baseline)
