@@ -118,3 +118,10 @@ def test_unstable_compensator_is_refused_with_its_poles(graph):
 def test_theorem_1_violation_is_refused_with_psi(graph):
     _refused(graph, 'adaptive_addon', FILE + ['-p', 'addon.bpf_center_ratio:=1.5', '-p', 'addon.bpf_bandwidth_hz:=100.0'],
              'Theorem 1 condition fails: psi = -92.570 deg')
+
+
+def test_unknown_dds_transport_is_refused_with_the_variable(graph):
+    env = {**graph.env, 'MEMS_GYRO_DDS_TRANSPORT': 'tcp'}
+    r = graph.start_node('plant', args=FILE, env=env).wait(60)
+    assert r.returncode == 2, r.output
+    assert "MEMS_GYRO_DDS_TRANSPORT='tcp': expected one of shm, udp" in r.output, r.output

@@ -265,7 +265,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if not args.inprocess and not args.role:
         ap.error('give --role ping|pong or --inprocess')
     _pin(args.cpu)
-    # the DDS set-up of the graph's nodes (lease, heartbeat, LOCALHOST over UDP loopback)
+    # the DDS set-up of the graph's nodes (lease, heartbeat, their LOCALHOST transports)
     from mems_gyro_nodes.dds_profile import use_node_profile
     use_node_profile()
     import rclpy

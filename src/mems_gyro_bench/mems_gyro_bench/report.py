@@ -75,7 +75,7 @@ def _scale_finding(r: Results, m: Dict[str, float]) -> List[str]:
                  f'{fmt(r.ncpu * 1e6 / cpu_max)} samples/s to the graph, whatever K. ')
     sw = [(m.get(f'scale_{k}_switches_per_sample', nan),
            m.get(f'scale_{k}_cpu_us_per_switch', nan)) for k in ks]
-    if all(a == a and b == b for a, b in sw):
+    if all(a == a and b == b and a > 0 and b > 0 for a, b in sw):   # a short run: no samples
         text += ('Per loop sample the processes switch context ' + ' / '.join(
             f'{a:.1f}' for a, _ in sw) + ' times (every thread), at ' + ' / '.join(
             f'{b:.1f}' for _, b in sw) + ' us of CPU per switch')

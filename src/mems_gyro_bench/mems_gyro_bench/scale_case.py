@@ -138,8 +138,9 @@ def measure(v: Dict[str, float], params: str, duration_s: float, ks: Sequence[in
     k1 = ks[0]
     for k in ks:
         v[f'scale_{k}/scale_{k1}'] = v[f'scale_{k}'] / v[f'scale_{k1}']
-        cpu = v[f'scale_{k}_cpu_us_per_sample']
-        v[f'scale_{k}_cpu/scale_{k1}_cpu'] = cpu / v[f'scale_{k1}_cpu_us_per_sample']
+        cpu, cpu1 = v[f'scale_{k}_cpu_us_per_sample'], v[f'scale_{k1}_cpu_us_per_sample']
+        # a run shorter than two CPU samples has no CPU figure (0): no ratio then
+        v[f'scale_{k}_cpu/scale_{k1}_cpu'] = cpu / cpu1 if cpu1 > 0 else float('nan')
     if 2 in ks and 4 in ks:
         v['scale_4/scale_2'] = v['scale_4'] / v['scale_2']
     say('  scale: ' + ', '.join(

@@ -38,23 +38,20 @@ joins, or disturbs, a robot's graph on the network by accident;
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (and ``ROS_STATIC_PEERS`` for
 hosts beyond the subnet) opens it.
 
-On ``LOCALHOST`` the nodes talk over UDP loopback only, without Fast
-DDS's shared-memory transport. rmw_fastrtps adds that transport to every
-``LOCALHOST`` participant, whatever the profile says, so the node sets the
-range to ``SYSTEM_DEFAULT`` and loads ``fastdds_localhost_profile.xml``,
-which is rmw_fastrtps's ``LOCALHOST`` set-up (no multicast, initial peers
-127.0.0.1 over 32 participant ports) less the shared memory. Its
-segments and port queues are files in /dev/shm that a killed process
-leaves behind and that other processes' clean-ups may take; over UDP
-loopback a killed node leaves nothing there, and the lockstep measured
-faster: 6.4 k against 5.6 k samples/s, one round each of
-``python -m mems_gyro_bench --cases pingpong,graph --repeats 1`` with
-each profile.
-Shared memory was first suspected of the start-up failure of
-RELIABILITY.md row 78, which turned out to be a race of the test; the
-nodes stay on UDP for the two reasons above.
-Other processes on ``LOCALHOST`` (``ros2 topic echo``, a recorder, a
-probe) still use shared memory among themselves and UDP with the nodes.
+On ``LOCALHOST`` the nodes keep rmw_fastrtps's transports: shared memory
+between processes of this host, UDP loopback beside it. ``MEMS_GYRO_DDS_TRANSPORT=udp``
+puts them on UDP loopback only: rmw_fastrtps adds shared memory to every
+``LOCALHOST`` participant whatever the profile says, so the node then sets
+the range to ``SYSTEM_DEFAULT`` and loads ``fastdds_localhost_profile.xml``,
+rmw_fastrtps's ``LOCALHOST`` set-up (no multicast, initial peers 127.0.0.1
+over 32 participant ports) less the shared memory. A killed node then
+leaves no segment or port file in /dev/shm (with shared memory,
+``clean_shm`` removes what a killed process left), but the four-process
+lockstep is slower: 5.4 k against 6.1 k samples/s and 209 against 188 us
+of CPU per loop sample (medians of 3 interleaved rounds of case 2's graph,
+RELIABILITY.md row 80), and the graph recording every topic ran at 3.9 k
+against 4.4 k samples/s (``python -m mems_gyro_bench --cases graph,record``,
+once with each).
 """
 
 from __future__ import annotations
@@ -67,6 +64,9 @@ PROFILE_FILE = os.path.join(_HERE, 'fastdds_profile.xml')
 #: the LOCALHOST range as rmw_fastrtps sets it up, over UDP loopback only (no shared memory)
 LOCALHOST_PROFILE_FILE = os.path.join(_HERE, 'fastdds_localhost_profile.xml')
 ENV = 'FASTDDS_DEFAULT_PROFILES_FILE'
+#: the nodes' transport on LOCALHOST: rmw_fastrtps's (shared memory and UDP), or UDP only
+TRANSPORT_ENV = 'MEMS_GYRO_DDS_TRANSPORT'
+TRANSPORTS = ('shm', 'udp')
 
 
 def use_node_profile(environ=os.environ) -> str:
@@ -74,21 +74,27 @@ def use_node_profile(environ=os.environ) -> str:
     Point Fast DDS at the nodes' profile, and discovery at localhost, unless the user chose.
 
     A profile file of the user's (``FASTDDS_DEFAULT_PROFILES_FILE``) is
-    left alone with the range as given. Otherwise ``LOCALHOST`` (given, or
-    the default when neither ``ROS_AUTOMATIC_DISCOVERY_RANGE`` nor
-    ``ROS_LOCALHOST_ONLY`` is set) becomes the localhost profile on
+    left alone with the range as given. Otherwise the range is ``LOCALHOST``
+    when neither ``ROS_AUTOMATIC_DISCOVERY_RANGE`` nor ``ROS_LOCALHOST_ONLY``
+    is set, and the profile ``fastdds_profile.xml`` (lease and heartbeat on
+    rmw_fastrtps's transports); with ``MEMS_GYRO_DDS_TRANSPORT=udp``,
+    ``LOCALHOST`` becomes the UDP-only localhost profile on
     ``SYSTEM_DEFAULT``, unless ``ROS_STATIC_PEERS`` names hosts to reach
-    (rmw_fastrtps adds them only to ``LOCALHOST`` and ``SUBNET``); any other
-    range keeps rmw_fastrtps's transports with the lease and heartbeat of
-    ``fastdds_profile.xml``. Returns the profile file in use.
+    (rmw_fastrtps adds them only to ``LOCALHOST`` and ``SUBNET``). Returns
+    the profile file in use; ValueError for a transport it does not know.
     """
+    transport = environ.get(TRANSPORT_ENV, '') or 'shm'
+    if transport not in TRANSPORTS:
+        raise ValueError(f'{TRANSPORT_ENV}={transport!r}: expected one of '
+                         f'{", ".join(TRANSPORTS)} (shm: shared memory and UDP, the default)')
     if environ.get(ENV):
         return environ[ENV]
     legacy = bool(environ.get('ROS_LOCALHOST_ONLY'))
     if not environ.get(RANGE_ENV) and not legacy:
         environ[RANGE_ENV] = 'LOCALHOST'
     peers = environ.get('ROS_STATIC_PEERS')
-    if environ.get(RANGE_ENV) == 'LOCALHOST' and not legacy and not peers:
+    if (transport == 'udp' and environ.get(RANGE_ENV) == 'LOCALHOST' and not legacy
+            and not peers):
         environ[RANGE_ENV] = 'SYSTEM_DEFAULT'
         environ[ENV] = LOCALHOST_PROFILE_FILE
     else:

@@ -168,7 +168,11 @@ def pin_process(cpus) -> None:
 
 def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None) -> int:
     """Create the nodes (``build`` returns them), spin them, shut down; returns the exit code."""
-    use_node_profile()
+    try:
+        use_node_profile()
+    except ValueError as exc:    # MEMS_GYRO_DDS_TRANSPORT misspelt
+        print(f'[FATAL] environment error: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
     ros_params.COMMAND_LINE = args
     try:
         rclpy.init(args=args)
