@@ -9,6 +9,7 @@
   <maintainer email="mems-gyro@example.com">mems_gyro maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
