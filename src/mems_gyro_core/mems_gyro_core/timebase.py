@@ -98,10 +98,14 @@ class OutputSchedule:
 
         A Python call per output costs more than the kernel's own work at the
         estimates' 10 kHz; the product is the same IEEE double (``j`` < 2**53)
-        and ``np.rint`` rounds half to even as ``round`` does.
+        and ``np.rint`` rounds half to even as ``round`` does. A stamp past
+        int64 nanoseconds (292 years) raises OverflowError instead of wrapping.
         """
-        x = np.asarray(j, dtype=np.int64).astype(np.float64) * (1e9 / self.rate_hz)
-        return np.rint(x).astype(np.int64)
+        x = np.rint(np.asarray(j, dtype=np.int64).astype(np.float64) * (1e9 / self.rate_hz))
+        if x.size and not (np.abs(x) < 2.0 ** 63).all():
+            raise OverflowError(f'output stamps past int64 nanoseconds at {self.rate_hz} Hz '
+                                f'(index up to {int(np.max(j))})')
+        return x.astype(np.int64)
 
     def outputs_in(self, samples: int) -> int:
         """How many outputs the first ``samples`` loop samples complete."""

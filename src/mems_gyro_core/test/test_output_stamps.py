@@ -18,14 +18,21 @@
 from hypothesis import given, settings, strategies as st
 from mems_gyro_core.timebase import OutputSchedule
 import numpy as np
+import pytest
+
+
+#: the longest run a stamp can describe: builtin_interfaces/Time's int32 seconds
+MAX_S = 2 ** 31 - 1
 
 
 @settings(max_examples=200, deadline=None)
 @given(rate=st.one_of(st.sampled_from([10_000.0, 1000.0, 200.0, 3.0, 1.214e6 / 7.0]),
                       st.floats(min_value=0.01, max_value=2e6, allow_nan=False)),
-       j0=st.integers(min_value=0, max_value=10**12), n=st.integers(min_value=1, max_value=300))
-def test_stamps_ns_equals_stamp_ns_for_every_index(rate, j0, n):
+       at=st.floats(min_value=0.0, max_value=1.0), n=st.integers(min_value=1, max_value=300))
+def test_stamps_ns_equals_stamp_ns_for_every_index(rate, at, n):
     sched = OutputSchedule(rate, 1.0)
+    last = int(MAX_S * rate)              # the last output within int32 seconds
+    j0 = max(0, min(int(at * last), last - n))
     j = np.arange(j0, j0 + n, dtype=np.int64)
     got = sched.stamps_ns(j)
     assert got.dtype == np.int64
@@ -38,3 +45,10 @@ def test_stamps_ns_rounds_halves_to_even_as_round_does():
     j = np.arange(0, 41, dtype=np.int64)
     assert sched.stamps_ns(j).tolist() == [round(i * 0.5) for i in range(41)]
     assert sched.stamps_ns(j)[1:6].tolist() == [0, 1, 2, 2, 2]
+
+
+def test_a_stamp_past_int64_nanoseconds_is_refused_not_wrapped():
+    sched = OutputSchedule(1.0, 1.0)
+    assert sched.stamps_ns(np.array([9_223_372_035]))[0] == sched.stamp_ns(9_223_372_035)
+    with pytest.raises(OverflowError, match='past int64 nanoseconds'):
+        sched.stamps_ns(np.array([9_223_372_035, 9_223_372_037]))
