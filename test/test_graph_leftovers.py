@@ -14,14 +14,14 @@
 """
 Nothing left behind: after a killed node, no project process and no Fast DDS file of a dead one.
 
-On the default LOCALHOST range the nodes use shared memory
-(``mems_gyro_nodes.dds_profile``): the survivors of a killed node leave by
-themselves (exit 1) and remove their own files, and the killed node's files
-stay until ``clean_shm`` (the command demo and bench call) removes them,
-which removes nothing a live process uses. With
-``MEMS_GYRO_DDS_TRANSPORT=udp`` the nodes use no shared memory at all, and
-a killed node leaves no file. A graph started by hand and interrupted
-(Ctrl-C: SIGINT to every node) leaves nothing at all, without ``clean_shm``.
+On the default LOCALHOST range the nodes use no shared memory at all
+(``mems_gyro_nodes.dds_profile``): a killed node leaves no file in
+/dev/shm. With ``MEMS_GYRO_DDS_TRANSPORT=shm`` shared memory is back; the
+survivors then leave by themselves (exit 1) and remove their own files, and
+the killed node's files stay until ``clean_shm`` (the command demo and
+bench call) removes them, which removes nothing a live process uses. A
+graph started by hand and interrupted (Ctrl-C: SIGINT to every node) leaves
+nothing at all, without ``clean_shm``.
 """
 
 from __future__ import annotations
@@ -69,11 +69,9 @@ def _killed_plant_run(graph, probe, env=None) -> dict:
     return files
 
 
-def test_on_udp_the_nodes_use_no_shared_memory_and_a_killed_one_leaves_no_file(graph, probe,
-                                                                               ros_domain):
+def test_the_nodes_use_no_shared_memory_and_a_killed_one_leaves_no_file(graph, probe):
     """LOCALHOST over UDP loopback: not one Fast DDS file in /dev/shm belongs to a node."""
-    env = {**ros_domain.env, dds_profile.TRANSPORT_ENV: 'udp'}
-    files = _killed_plant_run(graph, probe, env)
+    files = _killed_plant_run(graph, probe)
     # what each node mapped mid-run: nothing of Fast DDS, so the killed one can leave nothing
     # (the probe, in this process, runs on shared memory: its files are the sandbox's to clean)
     for name, mapped in files.items():
@@ -82,10 +80,11 @@ def test_on_udp_the_nodes_use_no_shared_memory_and_a_killed_one_leaves_no_file(g
 
 
 def test_after_a_killed_node_clean_shm_removes_what_it_left(graph, probe, ros_domain):
-    """The default transports (shared memory on): the dead node's files go with ``clean_shm``."""
+    """Shared memory on (MEMS_GYRO_DDS_TRANSPORT=shm): clean_shm removes the dead node's files."""
     before = shm_snapshot()
-    plant_files = _killed_plant_run(graph, probe, ros_domain.env)['plant'] - before
-    assert plant_files, 'on the default transports the plant maps Fast DDS files'
+    env = {**ros_domain.env, dds_profile.TRANSPORT_ENV: 'shm'}
+    plant_files = _killed_plant_run(graph, probe, env)['plant'] - before
+    assert plant_files, 'with shared memory the plant maps Fast DDS files'
     left = (shm_snapshot() - before) & plant_files
     assert left, 'SIGKILL leaves the killed participant files behind'
     # a live participant that talked to the dead one keeps its segment mapped: the probe here
@@ -110,9 +109,10 @@ def test_after_a_killed_node_clean_shm_removes_what_it_left(graph, probe, ros_do
 
 
 def test_graph_interrupted_by_hand_leaves_no_process_and_no_file(graph, probe, ros_domain):
-    """The default transports (shared memory on): there are files the nodes must remove."""
+    """Shared memory on (MEMS_GYRO_DDS_TRANSPORT=shm): there are files the nodes must remove."""
     before = shm_snapshot()
-    procs = {n: graph.start_node(n, args=args_for(RUNNING), env=ros_domain.env) for n in NODES}
+    env = {**ros_domain.env, dds_profile.TRANSPORT_ENV: 'shm'}
+    procs = {n: graph.start_node(n, args=args_for(RUNNING), env=env) for n in NODES}
     _wait_running(probe, graph)
     theirs = set().union(*(shm_files_of(p.pid) for p in procs.values())) - before
     assert theirs, 'the nodes map Fast DDS files'

@@ -124,4 +124,4 @@ def test_unknown_dds_transport_is_refused_with_the_variable(graph):
     env = {**graph.env, 'MEMS_GYRO_DDS_TRANSPORT': 'tcp'}
     r = graph.start_node('plant', args=FILE, env=env).wait(60)
     assert r.returncode == 2, r.output
-    assert "MEMS_GYRO_DDS_TRANSPORT='tcp': expected one of shm, udp" in r.output, r.output
+    assert "MEMS_GYRO_DDS_TRANSPORT='tcp': expected one of udp, shm" in r.output, r.output

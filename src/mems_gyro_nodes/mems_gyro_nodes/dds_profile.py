@@ -38,20 +38,21 @@ joins, or disturbs, a robot's graph on the network by accident;
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (and ``ROS_STATIC_PEERS`` for
 hosts beyond the subnet) opens it.
 
-On ``LOCALHOST`` the nodes keep rmw_fastrtps's transports: shared memory
-between processes of this host, UDP loopback beside it. ``MEMS_GYRO_DDS_TRANSPORT=udp``
-puts them on UDP loopback only: rmw_fastrtps adds shared memory to every
-``LOCALHOST`` participant whatever the profile says, so the node then sets
-the range to ``SYSTEM_DEFAULT`` and loads ``fastdds_localhost_profile.xml``,
+On ``LOCALHOST`` the nodes talk over UDP loopback only, without Fast
+DDS's shared-memory transport: rmw_fastrtps adds that transport to every
+``LOCALHOST`` participant whatever the profile says, so the node sets the
+range to ``SYSTEM_DEFAULT`` and loads ``fastdds_localhost_profile.xml``,
 rmw_fastrtps's ``LOCALHOST`` set-up (no multicast, initial peers 127.0.0.1
-over 32 participant ports) less the shared memory. A killed node then
-leaves no segment or port file in /dev/shm (with shared memory,
-``clean_shm`` removes what a killed process left), but the four-process
-lockstep is slower: 5.4 k against 6.1 k samples/s and 209 against 188 us
-of CPU per loop sample (medians of 3 interleaved rounds of case 2's graph,
-RELIABILITY.md row 80), and the graph recording every topic ran at 3.9 k
-against 4.4 k samples/s (``python -m mems_gyro_bench --cases graph,record``,
-once with each).
+over 32 participant ports) less the shared memory. With shared memory, a
+survivor of a killed peer crashed in its own teardown: rclpy's
+``destroy_node`` ended in a segmentation fault (exit -11 instead of 1) in 2
+of 2 full suites (RELIABILITY.md row 80), and the killed process's segments
+stay in /dev/shm. Over UDP neither happened in 5 full suites. Shared memory
+is faster: ``MEMS_GYRO_DDS_TRANSPORT=shm`` keeps rmw_fastrtps's transports,
+and the four-process lockstep measured 6.1 k against 5.4 k samples/s and
+188 against 209 us of CPU per loop sample (medians of 3 interleaved rounds
+of case 2's graph), the graph recording every topic 4.4 k against 3.9 k
+(``python -m mems_gyro_bench --cases graph,record``, once with each).
 """
 
 from __future__ import annotations
@@ -64,9 +65,9 @@ PROFILE_FILE = os.path.join(_HERE, 'fastdds_profile.xml')
 #: the LOCALHOST range as rmw_fastrtps sets it up, over UDP loopback only (no shared memory)
 LOCALHOST_PROFILE_FILE = os.path.join(_HERE, 'fastdds_localhost_profile.xml')
 ENV = 'FASTDDS_DEFAULT_PROFILES_FILE'
-#: the nodes' transport on LOCALHOST: rmw_fastrtps's (shared memory and UDP), or UDP only
+#: the nodes' transport on LOCALHOST: UDP only (the default), or rmw_fastrtps's (shared memory)
 TRANSPORT_ENV = 'MEMS_GYRO_DDS_TRANSPORT'
-TRANSPORTS = ('shm', 'udp')
+TRANSPORTS = ('udp', 'shm')
 
 
 def use_node_profile(environ=os.environ) -> str:
@@ -74,19 +75,20 @@ def use_node_profile(environ=os.environ) -> str:
     Point Fast DDS at the nodes' profile, and discovery at localhost, unless the user chose.
 
     A profile file of the user's (``FASTDDS_DEFAULT_PROFILES_FILE``) is
-    left alone with the range as given. Otherwise the range is ``LOCALHOST``
-    when neither ``ROS_AUTOMATIC_DISCOVERY_RANGE`` nor ``ROS_LOCALHOST_ONLY``
-    is set, and the profile ``fastdds_profile.xml`` (lease and heartbeat on
-    rmw_fastrtps's transports); with ``MEMS_GYRO_DDS_TRANSPORT=udp``,
-    ``LOCALHOST`` becomes the UDP-only localhost profile on
-    ``SYSTEM_DEFAULT``, unless ``ROS_STATIC_PEERS`` names hosts to reach
-    (rmw_fastrtps adds them only to ``LOCALHOST`` and ``SUBNET``). Returns
-    the profile file in use; ValueError for a transport it does not know.
+    left alone with the range as given. Otherwise ``LOCALHOST`` (given, or
+    the default when neither ``ROS_AUTOMATIC_DISCOVERY_RANGE`` nor
+    ``ROS_LOCALHOST_ONLY`` is set) becomes the UDP-only localhost profile on
+    ``SYSTEM_DEFAULT``, unless ``MEMS_GYRO_DDS_TRANSPORT=shm`` or
+    ``ROS_STATIC_PEERS`` names hosts to reach (rmw_fastrtps adds them only
+    to ``LOCALHOST`` and ``SUBNET``); those and any other range keep
+    rmw_fastrtps's transports with the lease and heartbeat of
+    ``fastdds_profile.xml``. Returns the profile file in use; ValueError
+    for a transport it does not know.
     """
-    transport = environ.get(TRANSPORT_ENV, '') or 'shm'
+    transport = environ.get(TRANSPORT_ENV, '') or 'udp'
     if transport not in TRANSPORTS:
         raise ValueError(f'{TRANSPORT_ENV}={transport!r}: expected one of '
-                         f'{", ".join(TRANSPORTS)} (shm: shared memory and UDP, the default)')
+                         f'{", ".join(TRANSPORTS)} (udp: UDP loopback only, the default)')
     if environ.get(ENV):
         return environ[ENV]
     legacy = bool(environ.get('ROS_LOCALHOST_ONLY'))

@@ -1,11 +1,12 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- mems_gyro nodes on ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST with MEMS_GYRO_DDS_TRANSPORT=udp:
-     what rmw_fastrtps makes of LOCALHOST (no multicast, initial peers 127.0.0.1 over 32
-     participant ports), less its shared-memory transport: every message goes over UDP
-     loopback, so a killed node leaves nothing in /dev/shm (the lockstep is slower for it:
-     mems_gyro_nodes.dds_profile). The lease and heartbeat are those of fastdds_profile.xml.
-     mems_gyro_nodes.dds_profile loads this file, with the range set to SYSTEM_DEFAULT (the
-     profile is the range), unless FASTDDS_DEFAULT_PROFILES_FILE or ROS_STATIC_PEERS is set. -->
+<!-- mems_gyro nodes on ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (the default): what rmw_fastrtps
+     makes of LOCALHOST (no multicast, initial peers 127.0.0.1 over 32 participant ports), less
+     its shared-memory transport: every message goes over UDP loopback, so a killed node leaves
+     nothing in /dev/shm and its survivors tear down cleanly (mems_gyro_nodes.dds_profile; with
+     MEMS_GYRO_DDS_TRANSPORT=shm the nodes keep rmw_fastrtps's transports). The lease and
+     heartbeat are those of fastdds_profile.xml. mems_gyro_nodes.dds_profile loads this file,
+     with the range set to SYSTEM_DEFAULT (the profile is the range), unless
+     FASTDDS_DEFAULT_PROFILES_FILE or ROS_STATIC_PEERS is set. -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>
     <transport_descriptors>

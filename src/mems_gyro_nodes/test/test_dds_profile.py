@@ -31,29 +31,28 @@ def _chosen(**environ):
 
 
 @pytest.mark.parametrize('given', [{}, {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'},
-                                   {'MEMS_GYRO_DDS_TRANSPORT': 'shm'}])
-def test_localhost_keeps_rmw_transports_with_the_lease(given):
-    path, rng, env = _chosen(**given)
-    assert path == dds_profile.PROFILE_FILE
-    assert env[dds_profile.ENV] == path
-    assert rng == 'LOCALHOST'
-
-
-@pytest.mark.parametrize('given', [{'MEMS_GYRO_DDS_TRANSPORT': 'udp'},
-                                   {'MEMS_GYRO_DDS_TRANSPORT': 'udp',
-                                    'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}])
-def test_udp_on_localhost_becomes_the_udp_loopback_profile(given):
+                                   {'MEMS_GYRO_DDS_TRANSPORT': 'udp'}])
+def test_localhost_becomes_the_udp_loopback_profile(given):
     path, rng, env = _chosen(**given)
     assert path == dds_profile.LOCALHOST_PROFILE_FILE
     assert env[dds_profile.ENV] == path
     assert rng == 'SYSTEM_DEFAULT'    # the profile is the range: rmw_fastrtps adds nothing
 
 
+@pytest.mark.parametrize('given', [{'MEMS_GYRO_DDS_TRANSPORT': 'shm'},
+                                   {'MEMS_GYRO_DDS_TRANSPORT': 'shm',
+                                    'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}])
+def test_shm_on_localhost_keeps_rmw_transports_with_the_lease(given):
+    path, rng, env = _chosen(**given)
+    assert path == dds_profile.PROFILE_FILE
+    assert env[dds_profile.ENV] == path
+    assert rng == 'LOCALHOST'
+
+
 @pytest.mark.parametrize('given, kept', [
     ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, 'SUBNET'),
-    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'MEMS_GYRO_DDS_TRANSPORT': 'udp'}, 'SUBNET'),
-    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': 'robot',
-      'MEMS_GYRO_DDS_TRANSPORT': 'udp'}, 'LOCALHOST'),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'MEMS_GYRO_DDS_TRANSPORT': 'shm'}, 'SUBNET'),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': 'robot'}, 'LOCALHOST'),
     ({'ROS_LOCALHOST_ONLY': '1'}, None),
 ])
 def test_other_ranges_keep_rmw_transports_with_the_lease(given, kept):
@@ -63,7 +62,7 @@ def test_other_ranges_keep_rmw_transports_with_the_lease(given, kept):
 
 
 def test_an_unknown_transport_is_refused_with_the_choices():
-    said = "MEMS_GYRO_DDS_TRANSPORT='tcp': expected one of shm, udp"
+    said = "MEMS_GYRO_DDS_TRANSPORT='tcp': expected one of udp, shm"
     with pytest.raises(ValueError, match=said):
         _chosen(MEMS_GYRO_DDS_TRANSPORT='tcp')
 
