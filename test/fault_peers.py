@@ -136,7 +136,7 @@ class FakeForceBalance(_Fake):
         self._subscribe(PointStamped, 'proof_mass/position', self._on_position)
 
     def start(self) -> None:
-        pass
+        """Nothing to send first: this stand-in only answers what it receives."""
 
     def _on_position(self, data: bytes) -> None:
         ts, _ = self.point.unpack(data)
@@ -192,7 +192,7 @@ class FakeAddon(_Fake):
         self._subscribe(JointState, 'force_balance/control_output', self._on_block)
 
     def start(self) -> None:
-        pass
+        """Nothing to send first: this stand-in only answers what it receives."""
 
     def _on_block(self, data: bytes) -> None:
         ts, _ = self.block.unpack(data)

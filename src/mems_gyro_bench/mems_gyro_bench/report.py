@@ -83,8 +83,7 @@ def _scale_finding(r: Results, m: Dict[str, float]) -> List[str]:
         if dearer > 1.2 and dearer > more:
             text += (f': from K = {ks[0]} to {ks[-1]} a wake-up costs x{dearer:.2f} '
                      f'(switches per sample x{more:.2f}): the CPU grows per wake-up, not by '
-                     'more wake-ups (no hardware counters here to split it further: perf has no '
-                     'cycles or cache-misses on this VM). ')
+                     'more wake-ups. ')
         elif more > 1.2:
             text += (f': from K = {ks[0]} to {ks[-1]} the switches per sample grow '
                      f'x{more:.2f} (the CPU per switch x{dearer:.2f}). ')
