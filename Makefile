@@ -43,7 +43,7 @@ OUT ?= out/reproduce/summary.json
 BUILD_INPUTS := $(shell find src config -not -path '*/__pycache__*' -not -name '*.pyc' \
                   -not -path '*/.pytest_cache*' 2>/dev/null) colcon.meta
 
-.PHONY: venv build test demo reproduce characterize beyond bench lint clean distclean check-ament
+.PHONY: venv build test demo reproduce characterize beyond bench bench-full lint clean distclean check-ament
 
 venv: $(VENV_STAMP)
 
@@ -128,6 +128,10 @@ BASELINE ?= e4ea0d6
 BENCH_ARGS ?=
 bench: build
 	$(WS) python -m mems_gyro_bench $(if $(BASELINE),--baseline $(BASELINE),) $(BENCH_ARGS)
+
+# make bench and the long cases (memory: a 1,000,000-sample recorded run, about 4 minutes)
+bench-full: build
+	$(WS) python -m mems_gyro_bench --full $(if $(BASELINE),--baseline $(BASELINE),) $(BENCH_ARGS)
 
 lint: venv
 	@if [ ! -x $(VENV)/bin/hadolint ] || [ ! -x $(VENV)/bin/shellcheck ]; then \

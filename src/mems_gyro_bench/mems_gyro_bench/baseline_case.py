@@ -23,9 +23,10 @@ to round: the four-process graph (R1, noise on, as case 2), the compiled
 kernel (``fast_engine.run``) and the plain reference engine
 (``engine.run``), the engines in a persistent worker process per tree
 (:mod:`.engine_worker`: the same process setup for both, numba compiled
-before timing) whose calls alternate between the trees.  A figure is the
-best of its calls in the round (the least disturbed one on a shared
-machine); the ratios new / old divide two figures of the same round.
+before timing, both pinned to core ``ENGINE_CPU``) whose calls alternate
+between the trees.  A figure is the best of its calls in the round (the
+least disturbed one on a shared machine); the ratios new / old divide two
+figures of the same round.
 Beside the wall-time ratios, the same ratios in process CPU time, which
 other processes taking the core away do not change.
 """
@@ -38,6 +39,8 @@ import subprocess
 import sys
 import time
 from typing import Dict, IO, List, Optional, Sequence, Tuple
+
+from mems_gyro_nodes.dds_profile import TRANSPORT_ENV
 
 from .baseline import Tree
 from .config import Sizes
@@ -75,6 +78,9 @@ ROWS = (
 
 #: how long a worker may take to start (numba compiles the old kernel on its first run)
 READY_TIMEOUT_S = 1200.0
+#: both trees' engine workers run on this core: the cores of this VM change speed on their
+#: own (up to 1.6 x over tens of seconds), and alternating calls on one core see the same one
+ENGINE_CPU = 0
 
 
 class EngineWorker:
@@ -147,6 +153,23 @@ def best_rates(runs: Sequence[Dict[str, float]]) -> Tuple[float, float]:
     return wall, cpu
 
 
+def graph_env(key: str, tree: Tree) -> Dict[str, str]:
+    """
+    Environment of a tree's graph: this tree on the baseline's transport.
+
+    The code before issue 14 ran its nodes on rmw_fastrtps's ``LOCALHOST``
+    transports (shared memory and UDP); this one defaults to UDP loopback
+    alone, about 11 % slower (RELIABILITY.md row 80), and keeps shared memory
+    behind ``MEMS_GYRO_DDS_TRANSPORT=shm``.  The before/after measures the
+    code, so this tree's graph runs with shared memory too; case 2 measures
+    it on its default.
+    """
+    env = tree.env()
+    if key == 'this':
+        env[TRANSPORT_ENV] = 'shm'
+    return env
+
+
 def round_order(r: int) -> Tuple[str, str]:
     """Which tree goes first in round ``r``: this one in even rounds, the baseline in odd."""
     return ('this', 'old') if r % 2 == 0 else ('old', 'this')
@@ -162,7 +185,7 @@ class BaselineBench:
         self.workers: Dict[str, EngineWorker] = {}
         try:
             for key, tree in self.trees.items():
-                self.workers[key] = EngineWorker(tree, log_dir)
+                self.workers[key] = EngineWorker(tree, log_dir, cpu=ENGINE_CPU)
         except BaseException:
             self.close()
             raise
@@ -173,7 +196,8 @@ class BaselineBench:
                 f'{self.trees["old"].shown_root}/tree, colcon build into its build/ and install/',
                 '# its graph: the commands of case 2, with its install/local_setup.bash sourced '
                 'instead of install/',
-                'python -m mems_gyro_bench.engine_worker --params config/r1_paper.yaml   '
+                'python -m mems_gyro_bench.engine_worker --params config/r1_paper.yaml '
+                f'--cpu {ENGINE_CPU}   '
                 '# stdin: {"engine": "fast", "duration_s": '
                 f'{self.sizes.baseline_fast_s}}} or {{"engine": "plain", ...}}']
 
@@ -198,7 +222,7 @@ class BaselineBench:
             tree = self.trees[key]
             g = run_graph(tree.params, self.sizes.graph_duration_s,
                           os.path.join(logs, f'baseline_graph_{key}'), ncpu=self.ncpu,
-                          base_env=tree.env())
+                          base_env=graph_env(key, tree))
             v[f'baseline_graph_{key}'] = g.rate
             v[f'baseline_graph_cpu_us_{key}'] = g.cpu_us_per_sample
         v['baseline_graph/old'] = v['baseline_graph_this'] / v['baseline_graph_old']
@@ -256,10 +280,13 @@ def method(r) -> List[str]:
         f'the colcon of this venv into `{b["root"]}/build` and `install` ({built}); its processes '
         "run with this workspace's install replaced by that one on the same venv. Each round, in "
         'alternating order (this first in rounds 1 and 3): the four-process graph '
-        f'({s.graph_duration_s:g} s simulated, as case 2) of each tree; the kernel '
+        f'({s.graph_duration_s:g} s simulated, as case 2) of each tree, on the transport of the '
+        f'baseline (shared memory and UDP: `{TRANSPORT_ENV}=shm` for this tree, whose default, '
+        'measured in case 2, is UDP alone); the kernel '
         f'(`fast_engine.run`, {s.baseline_fast_s:g} s simulated) and the plain engine '
         f'(`engine.run`, {s.baseline_plain_s:g} s), {s.baseline_calls} calls each per tree, '
         "alternating between the two trees' worker processes (`python -m "
-        'mems_gyro_bench.engine_worker`), the best call counting, in wall time and in process '
-        'CPU time.',
+        f'mems_gyro_bench.engine_worker --cpu {ENGINE_CPU}`: both on one core, as the cores of '
+        'this VM change speed on their own), the best call counting, in wall time and in '
+        'process CPU time.',
         '']

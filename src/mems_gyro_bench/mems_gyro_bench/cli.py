@@ -37,7 +37,7 @@ from mems_gyro_testing import clean_shm, params_file
 
 from . import report
 from .baseline import BaselineError, prepare
-from .config import ALL_CASES, display_path, OPTIONAL_CASES, QUICK, Sizes
+from .config import ALL_CASES, display_path, FULL_ONLY_CASES, OPTIONAL_CASES, QUICK, Sizes
 from .results import Results, stamp
 from .session import BenchRun
 from .table import print_table
@@ -66,10 +66,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def choose_cases(ap: argparse.ArgumentParser, given: Optional[str],
-                 baseline: Optional[str]) -> List[str]:
-    """Choose the cases to run: ``--cases`` (default all), with ``baseline`` exactly when named."""
+                 baseline: Optional[str], full: bool = False) -> List[str]:
+    """
+    Choose the cases to run: ``--cases``, else the headline ones (all with ``full``).
+
+    ``baseline`` runs exactly when ``--baseline`` names the code to compare with.
+    """
     if given is None:
-        cases = [c for c in ALL_CASES if c not in OPTIONAL_CASES or baseline]
+        cases = [c for c in ALL_CASES if (c not in OPTIONAL_CASES or baseline)
+                 and (full or c not in FULL_ONLY_CASES)]
     else:
         cases = [c.strip() for c in given.split(',') if c.strip()]
     unknown = [c for c in cases if c not in ALL_CASES]
@@ -93,8 +98,11 @@ def _bench(argv: Sequence[str]) -> int:
                     help='tiny sizes, one round (a smoke test of the machinery)')
     ap.add_argument('--repeats', type=int, default=None, help='rounds (default 3)')
     ap.add_argument('--cases', default=None,
-                    help='comma-separated subset of ' + ','.join(ALL_CASES) + ' (default: all; '
-                    'baseline only with --baseline)')
+                    help='comma-separated subset of ' + ','.join(ALL_CASES) + ' (default: all '
+                    'but ' + ','.join(FULL_ONLY_CASES) + '; baseline only with --baseline)')
+    ap.add_argument('--full', action='store_true',
+                    help='also the long cases (' + ','.join(FULL_ONLY_CASES)
+                    + '): make bench-full')
     ap.add_argument('--baseline', metavar='REV', default=None,
                     help='git revision to measure beside this code (case 8), e.g. e4ea0d6')
     ap.add_argument('--baseline-dir', default='out/baseline',
@@ -110,7 +118,7 @@ def _bench(argv: Sequence[str]) -> int:
     sizes = QUICK if args.quick else Sizes()
     if args.repeats:
         sizes = replace(sizes, repeats=args.repeats)
-    cases = choose_cases(ap, args.cases, args.baseline)
+    cases = choose_cases(ap, args.cases, args.baseline, args.full)
     given = args.params or params_file('r1_paper.yaml')
     if not os.path.isfile(given):
         ap.error(f'--params: no such file {given!r}')

@@ -35,6 +35,9 @@ ALL_CASES = ('kernel', 'sensor', 'pingpong', 'graph', 'record', 'composed', 'eng
              'scale', 'baseline', 'memory', 'profile')
 #: Cases a plain ``bench`` leaves out: ``baseline`` runs when ``--baseline REV`` names the code.
 OPTIONAL_CASES = ('baseline',)
+#: Cases only ``--full`` (``make bench-full``) runs: issue 13 keeps ``make bench`` under 10
+#: minutes, and memory's 1,000,000-sample four-process run alone takes 200-230 s of them.
+FULL_ONLY_CASES = ('memory',)
 
 #: Domains of the bench's cases (within the tests' 1..101, leased with the same locks).
 BENCH_DOMAINS = range(80, 100)

@@ -33,6 +33,7 @@ machine it shows whether the wall figure was disturbed).
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Dict, List, Sequence, Tuple
 
@@ -84,6 +85,26 @@ class KernelBench:
         stream = fast_engine.LoopStream(designs)   # advanced on from call to call
         wall, cpu = best_time(lambda: stream.advance(rates), self.sizes.kernel_repeats)
         return 1e9 * wall / n, 1e9 * cpu / n
+
+    def stream_ns_on(self, axes: int, cpu: int) -> Tuple[float, float]:
+        """
+        stream_ns of one gyro (``axes`` 1) or the triad, this thread held on core ``cpu``.
+
+        The cores of this VM change speed, each on its own, by up to 1.6 x over tens
+        of seconds (a process pinned to either core ran the kernel at 15-20 M samples/s
+        while one pinned to the other ran at 30 M, and minutes later the other way
+        round); a kernel to compare with a node pinned to ``cpu`` runs on that core,
+        next to the node's run in time.
+        """
+        designs = [self.design] if axes == 1 else self.triad
+        if not hasattr(os, 'sched_setaffinity'):
+            return self.stream_ns(designs, self.sizes.kernel_samples)
+        before = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, {cpu})
+        try:
+            return self.stream_ns(designs, self.sizes.kernel_samples)
+        finally:
+            os.sched_setaffinity(0, before)
 
     def limits(self) -> Dict[str, float]:
         """Measure this machine, and the kernel's two bounds on it (kernel_limits)."""

@@ -33,8 +33,11 @@ the last stamp received over the wall time between their arrivals, every
 message counted (the count must be the run's).  Beside it the same per CPU
 second of the node's process over that span (what it would reach with the
 core to itself), and the node's loop samples per wall second over the bare
-kernel's (``fast_engine.LoopStream`` of case 0, one gyro or the triad, the
-same round).
+kernel's: ``fast_engine.LoopStream`` of case 0 (one gyro or the triad) on the
+node's core, timed just before and just after the node's run, their mean.
+The cores of this VM change speed independently by up to 1.6 x over tens of
+seconds (:meth:`.kernel_case.KernelBench.stream_ns_on`), so a kernel timed
+once per round, on whichever core, is no measure of a node pinned to core 0.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ import json
 import os
 import re
 import sys
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from mems_gyro_testing import ProcessGroup, ros_args, ros_env
 
@@ -92,6 +95,9 @@ def _rows() -> Tuple[Tuple[str, str, str], ...]:
                 ('9 gyro_sensor', f'{k}/bare',
                  f'{what}: loop samples/s / bare LoopStream ({_name(axes)}), same round'),
                 ('9 gyro_sensor', f'{k}_cpu/bare', f'{what}: the same per CPU second of each'),
+                ('9 gyro_sensor', f'{k}_bare_after/before',
+                 f'{what}: the bare kernel on core {NODE_CPU} after the run / before it '
+                 '[wall time per sample]'),
                 ('9 gyro_sensor', f'{k}_delivered',
                  f'{what}: messages received / published (a consumer on core {CONSUMER_CPU})')]
     return tuple(out)
@@ -185,17 +191,31 @@ class SensorBench:
         self.ncpu = ncpu
         self.commands: Dict[str, List[str]] = {}
 
-    def measure(self, v: Dict[str, float], logs: str, runs: Sequence[Tuple[int, int]] = RUNS
+    def measure(self, v: Dict[str, float], logs: str, runs: Sequence[Tuple[int, int]] = RUNS,
+                bare_on_core: Optional[Callable[[int, int], Tuple[float, float]]] = None
                 ) -> None:
-        """Every run of the round into ``v`` (``single_ns``/``triad_ns`` of case 0 if there)."""
+        """
+        Every run of the round into ``v``.
+
+        ``bare_on_core(axes, cpu)``: (wall, CPU) ns per sample of the bare kernel
+        on that core (case 0's ``stream_ns_on``), timed around each run; without
+        it, ``single_ns``/``triad_ns`` of case 0 if there.
+        """
         for axes, rate in runs:
             k = key(axes, rate)
             d = self.durations[axes]
+            which = 'single' if axes == 1 else 'triad'
+            before = bare_on_core(axes, NODE_CPU) if bare_on_core else None
             tally, cpu_s, loop_hz, cmds = run_sensor(self.params, axes, rate, d,
                                                      os.path.join(logs, k))
+            if before is not None:
+                after = bare_on_core(axes, NODE_CPU)
+                bare = ((before[0] + after[0]) / 2.0, (before[1] + after[1]) / 2.0)
+                v[f'{k}_bare_ns'], v[f'{k}_bare_cpu_ns'] = bare
+                v[f'{k}_bare_after/before'] = after[0] / before[0]
+            else:
+                bare = (v.get(f'{which}_ns'), v.get(f'{which}_cpu_ns'))
             self.commands.setdefault(k, cmds)
-            which = 'single' if axes == 1 else 'triad'
-            bare = (v.get(f'{which}_ns'), v.get(f'{which}_cpu_ns'))
             f = figures(tally, int(round(d * rate)), cpu_s, loop_hz, bare,
                         v.get('limit_chain_ns_per_sample'))
             for name, value in f.items():
@@ -221,7 +241,8 @@ def findings(m: Dict[str, float], load: str = '') -> List[str]:
         if cpu_rtf > 1.2 * rtf:
             text += (f"It had {rtf / cpu_rtf:.0%} of its core (load average at the rounds' "
                      f"starts: {load}): the wall figure is the machine's share. ")
-        bare_cpu = m.get('single_cpu_ns' if axes == 1 else 'triad_cpu_ns')
+        bare_cpu = (m.get(f'{k}_bare_cpu_ns')
+                    or m.get('single_cpu_ns' if axes == 1 else 'triad_cpu_ns'))
         hz = m.get(f'{k}_loop_hz')
         if bare_cpu and hz and cpu_rtf == cpu_rtf:
             kernel_s = hz * bare_cpu * 1e-9            # kernel CPU s per simulated s
@@ -250,5 +271,7 @@ def method(r) -> List[str]:
         'simulated time between the first and the last stamp received over the wall time between '
         "their arrivals; per CPU second: the same over the node process's utime + stime "
         '(/proc) in that span; "/ bare": the loop samples per second of the node over the bare '
-        "kernel's (LoopStream, case 0, same round).",
+        f"kernel's (LoopStream of case 0 on core {NODE_CPU}, timed just before and just after "
+        'each run, their mean: the cores of this VM change speed on their own, by up to 1.6 x '
+        'over tens of seconds).',
         '']

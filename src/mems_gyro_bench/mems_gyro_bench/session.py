@@ -156,8 +156,9 @@ class BenchRun:
                                    self.results.ncpu, say=self.say)
         self.results.commands.setdefault('record', cmds)
 
-    def _sensor(self, v: Dict[str, float], sb: SensorBench, logs: str) -> None:
-        sb.measure(v, logs)
+    def _sensor(self, v: Dict[str, float], sb: SensorBench, logs: str,
+                kb: Optional[KernelBench] = None) -> None:
+        sb.measure(v, logs, bare_on_core=kb.stream_ns_on if kb is not None else None)
         for case, cmds in sb.commands.items():
             self.results.commands.setdefault(case, cmds)
         self.say('  gyro_sensor real-time factor: ' + ', '.join(
@@ -184,7 +185,7 @@ class BenchRun:
         if kb is not None:
             self._kernel(v, kb)
         if sb is not None:
-            self._sensor(v, sb, logs)
+            self._sensor(v, sb, logs, kb)
         if 'pingpong' in self.cases or 'graph' in self.cases:
             self._pingpongs(v, logs)
         if 'graph' in self.cases:

@@ -50,7 +50,7 @@ def test_bench_quick_writes_every_section(tmp_path):
     before = shm_snapshot()
     try:
         # from the workspace, as make bench runs it; the default parameter file
-        res = _bench('--quick', '--quiet', '--out', out, '--logs', tmp_path / 'logs')
+        res = _bench('--quick', '--full', '--quiet', '--out', out, '--logs', tmp_path / 'logs')
     finally:
         cleanup_shm(before)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-5000:]
@@ -64,7 +64,7 @@ def test_bench_quick_writes_every_section(tmp_path):
                    'gyro_sensor, one axis, imu/data_raw at 200 Hz: real-time factor',
                    'gyro_sensor, triad, imu/data_raw at 1000 Hz: messages received / published',
                    'python -m mems_gyro_bench.imu_counter --expect',
-                   'python -m mems_gyro_bench --quick --quiet --out BENCHMARKS.md'):
+                   'python -m mems_gyro_bench --quick --full --quiet --out BENCHMARKS.md'):
         assert needle in text, needle
     # the table printed on stdout has the target column
     assert 'target' in res.stdout and '>= 0.85' in res.stdout

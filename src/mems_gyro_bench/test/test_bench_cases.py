@@ -144,7 +144,12 @@ def test_prepare_reuses_a_finished_build_and_refuses_a_broken_one(repo, tmp_path
 def test_cases_take_baseline_exactly_when_named():
     ap = argparse.ArgumentParser()
     assert 'baseline' not in cli.choose_cases(ap, None, None)
-    assert cli.choose_cases(ap, None, 'e4ea0d6') == list(config.ALL_CASES)
+    # make bench: every case but the long ones; make bench-full (--full): all
+    headline = cli.choose_cases(ap, None, 'e4ea0d6')
+    assert 'memory' not in headline and 'baseline' in headline
+    assert headline == [c for c in config.ALL_CASES if c not in config.FULL_ONLY_CASES]
+    assert cli.choose_cases(ap, None, 'e4ea0d6', full=True) == list(config.ALL_CASES)
+    assert cli.choose_cases(ap, 'memory', None) == ['memory']
     assert cli.choose_cases(ap, 'kernel', 'e4ea0d6') == ['kernel', 'baseline']
     with pytest.raises(SystemExit):
         cli.choose_cases(ap, 'baseline', None)
@@ -210,6 +215,34 @@ def test_sensor_figures_of_one_run():
     assert ov['sensor.axes'] == 3 and ov['imu.rate_hz'] == 1000.0
     assert ov['sensor.real_time_factor'] == 1e6 and ov['wait_for_observers'] == 1
     assert '--period-ns' in sensor_case.consumer_argv(10, 1000)
+
+
+def test_each_sensor_run_is_held_against_the_bare_kernel_timed_around_it(monkeypatch):
+    tally = {'count': 200, 'first_wall': 10.0, 'last_wall': 12.0, 'first_stamp_ns': 0,
+             'last_stamp_ns': 20 * 10**9, 'irregular': 0}
+    runs = []
+
+    def fake_run(params, axes, rate, d, log_dir):
+        runs.append((axes, rate))
+        return tally, 1.0, 1e6, ['cmd']
+
+    monkeypatch.setattr(sensor_case, 'run_sensor', fake_run)
+    timed = iter([(40.0, 32.0), (60.0, 48.0)])      # before the run, after it
+    asked = []
+
+    def bare(axes, cpu):
+        asked.append((axes, cpu, len(runs)))
+        return next(timed)
+
+    v = {'single_ns': 1000.0, 'single_cpu_ns': 1000.0}   # case 0's, on another core: unused
+    sb = sensor_case.SensorBench('p.yaml', {1: 20.0, 3: 1.0})
+    sb.measure(v, '/nonexistent', runs=[(1, 200)], bare_on_core=bare)
+    k = sensor_case.key(1, 200)
+    assert asked == [(1, sensor_case.NODE_CPU, 0), (1, sensor_case.NODE_CPU, 1)]
+    assert v[f'{k}_bare_ns'] == 50.0 and v[f'{k}_bare_cpu_ns'] == 40.0
+    assert v[f'{k}_bare_after/before'] == 1.5
+    assert v[f'{k}/bare'] == pytest.approx(0.5)        # 1e7 samples/s against 2e7
+    assert v[f'{k}_cpu/bare'] == pytest.approx(0.8)
 
 
 def _results(rounds, cases=('kernel', 'sensor', 'baseline')):
