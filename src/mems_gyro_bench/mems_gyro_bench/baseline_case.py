@@ -21,12 +21,12 @@ side by side.  Each round runs, for this tree and for the baseline
 (:mod:`.baseline`), one after the other and in alternating order from round
 to round: the four-process graph (R1, noise on, as case 2), the compiled
 kernel (``fast_engine.run``) and the plain reference engine
-(``engine.run``), the engines in a persistent worker process per tree
+(``engine.run``), the engines in persistent worker processes
 (:mod:`.engine_worker`: the same process setup for both, numba compiled
-before timing, both pinned to core ``ENGINE_CPU``) whose calls alternate
-between the trees.  A figure is the best of its calls in the round (the
-least disturbed one on a shared machine); the ratios new / old divide two
-figures of the same round.
+before timing, all pinned to core ``ENGINE_CPU``, ``WORKERS_PER_TREE`` of
+them per tree, called in turn) whose calls alternate between the trees.  A
+figure is the best of its calls in the round (the least disturbed one on a
+shared machine); the ratios new / old divide two figures of the same round.
 Beside the wall-time ratios, the same ratios in process CPU time, which
 other processes taking the core away do not change.
 """
@@ -81,6 +81,11 @@ READY_TIMEOUT_S = 1200.0
 #: both trees' engine workers run on this core: the cores of this VM change speed on their
 #: own (up to 1.6 x over tens of seconds), and alternating calls on one core see the same one
 ENGINE_CPU = 0
+#: engine worker processes per tree, called in turn: a process draws its compiled kernel's
+#: speed once (fast_engine.run ran at 15-31 M samples/s from one fresh process to the next on
+#: one core, each steady for its life and its forks alike), so the best of several processes,
+#: not of one, is the code's figure
+WORKERS_PER_TREE = 3
 
 
 class EngineWorker:
@@ -182,10 +187,13 @@ class BaselineBench:
         self.trees = {'this': this, 'old': old}
         self.sizes = sizes
         self.ncpu = ncpu
-        self.workers: Dict[str, EngineWorker] = {}
+        self.workers: Dict[str, List[EngineWorker]] = {}
         try:
             for key, tree in self.trees.items():
-                self.workers[key] = EngineWorker(tree, log_dir, cpu=ENGINE_CPU)
+                self.workers[key] = []
+                for i in range(WORKERS_PER_TREE):
+                    self.workers[key].append(EngineWorker(tree, os.path.join(log_dir, str(i)),
+                                                          cpu=ENGINE_CPU))
         except BaseException:
             self.close()
             raise
@@ -206,9 +214,10 @@ class BaselineBench:
         for engine, duration, calls in (('fast', s.baseline_fast_s, s.baseline_calls),
                                         ('plain', s.baseline_plain_s, s.baseline_calls)):
             runs: Dict[str, List[Dict[str, float]]] = {k: [] for k in order}
-            for _ in range(calls):
+            for c in range(max(calls, WORKERS_PER_TREE)):
                 for key in order:
-                    runs[key].append(self.workers[key].time(engine, duration))
+                    worker = self.workers[key][c % len(self.workers[key])]
+                    runs[key].append(worker.time(engine, duration))
             for key in order:
                 v[f'baseline_{engine}_{key}'], v[f'baseline_{engine}_cpu_{key}'] = \
                     best_rates(runs[key])
@@ -239,8 +248,9 @@ class BaselineBench:
 
     def close(self) -> None:
         """End the workers."""
-        for w in self.workers.values():
-            w.close()
+        for workers in self.workers.values():
+            for w in workers:
+                w.close()
         self.workers = {}
 
 
@@ -285,8 +295,9 @@ def method(r) -> List[str]:
         'measured in case 2, is UDP alone); the kernel '
         f'(`fast_engine.run`, {s.baseline_fast_s:g} s simulated) and the plain engine '
         f'(`engine.run`, {s.baseline_plain_s:g} s), {s.baseline_calls} calls each per tree, '
-        "alternating between the two trees' worker processes (`python -m "
-        f'mems_gyro_bench.engine_worker --cpu {ENGINE_CPU}`: both on one core, as the cores of '
-        'this VM change speed on their own), the best call counting, in wall time and in '
-        'process CPU time.',
+        f"alternating between the two trees' worker processes, {WORKERS_PER_TREE} per tree "
+        f'called in turn (`python -m mems_gyro_bench.engine_worker --cpu {ENGINE_CPU}`: all on '
+        'one core, as the cores of this VM change speed on their own, and several processes '
+        "because each draws its compiled kernel's speed once, 15-31 M samples/s), the best "
+        'call counting, in wall time and in process CPU time.',
         '']

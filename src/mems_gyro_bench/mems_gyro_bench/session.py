@@ -229,8 +229,8 @@ class BenchRun:
         bb = BaselineBench(this, old, self.sizes, os.path.join(self.log_dir, 'baseline'),
                            self.results.ncpu)
         # where each worker's mems_gyro_core came from (in results.json, not in the report)
-        self.results.extra['baseline']['cores'] = {k: w.ready.get('core')
-                                                   for k, w in bb.workers.items()}
+        self.results.extra['baseline']['cores'] = {k: sorted({w.ready.get('core') for w in ws})
+                                                   for k, ws in bb.workers.items()}
         return bb
 
     def run(self) -> Results:

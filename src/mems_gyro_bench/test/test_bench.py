@@ -154,9 +154,10 @@ def test_bench_quick_baseline_runs_the_old_code_beside_this(tmp_path):
     assert b['label'] == sha[:7] and b['rev'] == 'HEAD'
     root = tmp_path / 'bl' / sha[:12]
     assert (root / 'install' / 'local_setup.bash').is_file() and (root / 'tree' / 'src').is_dir()
-    # the baseline's worker imported the baseline's build, this tree's worker this workspace's
-    assert b['cores']['old'].startswith(str(root / 'install'))
-    assert not b['cores']['this'].startswith(str(tmp_path))
+    # the baseline's workers imported the baseline's build, this tree's workers this workspace's
+    (old_core,), (this_core,) = b['cores']['old'], b['cores']['this']
+    assert old_core.startswith(str(root / 'install'))
+    assert not this_core.startswith(str(tmp_path))
     (v,) = saved['rounds']
     for part in ('graph', 'fast', 'plain'):
         assert v[f'baseline_{part}_this'] > 0 and v[f'baseline_{part}_old'] > 0
