@@ -87,7 +87,7 @@ QUICK = Sizes(repeats=1, pingpong_s=0.3, pingpong_warmup=50, graph_duration_s=0.
 TARGETS = {
     'graph/pingpong_tuned': ('>=', 0.85),
     'graph/pingpong_default': ('>=', 2.5),
-    'composed/pingpong_inprocess': ('>=', 0.8),
+    'composed/pingpong_inprocess': ('>=', 1.0),     # issue 13 (the first wave asked 0.8)
     'engine_fast/graph': ('>=', 50.0),
     'ensemble_fast_gyro_samples_per_s': ('>=', 60e6),
     'ensemble_fast/1thread': ('>=', 1.9),

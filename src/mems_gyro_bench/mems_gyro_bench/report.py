@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Dict, List
+from typing import Dict, List, Sequence
 
 from . import baseline_case, kernel_case, sensor_case
 from .config import ALL_CASES, display_path, FULL_ONLY_CASES, PINGPONG_VARIANTS
@@ -145,7 +145,8 @@ def _header(r: Results) -> List[str]:
                 '(`bench --render`, nothing re-measured).' if x.get('rendered') else '.')
     return [
         '# BENCHMARKS', '',
-        f'Written by `make bench` (`scripts/with_ws python -m mems_gyro_bench{argv}`): the run '
+        f'Written by {_make_target(r.argv)} (`scripts/with_ws python -m mems_gyro_bench{argv}`): '
+        'the run '
         f'ended {x.get("finished") or stamp(time.time())}, after {x.get("elapsed_s", 0):.0f} s'
         + rendered, '',
         '## Machine', '',
@@ -160,6 +161,13 @@ def _header(r: Results) -> List[str]:
         f'{info.get("ros-fastdds")}, rmw_fastrtps_cpp {info.get("ros-rmw-fastrtps-cpp")}, numpy '
         f'{info.get("numpy")}, numba {info.get("numba")}; workspace `{info.get("git", "")}`',
         '']
+
+
+def _make_target(argv: Sequence[str]) -> str:
+    """Name the make target that runs the bench as ``argv`` says, or the command."""
+    if '--cases' in argv or '--quick' in argv:
+        return 'the command'
+    return '`make bench-full`' if '--full' in argv else '`make bench`'
 
 
 def _method(r: Results) -> List[str]:
@@ -218,7 +226,8 @@ def _memory(r: Results) -> List[str]:
     shortened = ''
     if r.extra.get('memory_requested', 0) > mem['samples']:
         shortened = (f' Requested {r.extra["memory_requested"]:,} samples; shortened to fit the '
-                     '10-minute budget at the measured graph rate.')
+                     f"memory case's {r.sizes.memory_budget_s:g} s at the graph rate of this run "
+                     '(3,000 samples/s when no graph case ran).')
     out = ['', '### 7. Memory', '',
            f'One four-process run of {mem["samples"]:,} samples ({mem["duration_s"]:.4g} s '
            f'simulated, {mem["wall_s"]:.1f} s wall, {fmt(mem["plant_rate"])} samples/s) with the '

@@ -294,3 +294,10 @@ def test_rows_are_left_out_when_not_measured():
     rows = table.table_rows(_results([{'graph': 1000.0}], cases=('graph',)))
     assert [row[0] for row in rows] == ['2 graph']
     assert not {'8 before/after', '9 gyro_sensor'} & {row[0] for row in rows}
+
+
+def test_the_report_names_the_make_target_that_wrote_it():
+    assert report._make_target(['--baseline', 'e4ea0d6']) == '`make bench`'
+    assert report._make_target(['--full', '--baseline', 'e4ea0d6']) == '`make bench-full`'
+    assert report._make_target(['--cases', 'memory']) == 'the command'
+    assert report._make_target(['--quick', '--full']) == 'the command'
