@@ -67,6 +67,10 @@ ROWS = (
      'kernel fast_engine.run, R1 noise on, this code [samples/s]'),
     ('8 before/after', 'baseline_fast_old', 'kernel fast_engine.run, {old} [samples/s]'),
     ('8 before/after', 'baseline_fast/old', 'kernel: this / {old}'),
+    ('8 before/after', 'baseline_fast_workers_this',
+     'kernel, this code: fastest / slowest of its worker processes (best call of each)'),
+    ('8 before/after', 'baseline_fast_workers_old',
+     'kernel, {old}: fastest / slowest of its worker processes'),
     ('8 before/after', 'baseline_fast_cpu/old', 'kernel: this / {old}, in process CPU time'),
     ('8 before/after', 'baseline_plain_this',
      'plain engine.run, R1 noise on, this code [samples/s]'),
@@ -78,13 +82,14 @@ ROWS = (
 
 #: how long a worker may take to start (numba compiles the old kernel on its first run)
 READY_TIMEOUT_S = 1200.0
-#: both trees' engine workers run on this core: the cores of this VM change speed on their
-#: own (up to 1.6 x over tens of seconds), and alternating calls on one core see the same one
+#: both trees' engine workers run on this core: a shared machine's cores can change speed
+#: on their own (case 9's bare_after/before row shows it), and alternating calls on one core
+#: see the same one
 ENGINE_CPU = 0
-#: engine worker processes per tree, called in turn: a process draws its compiled kernel's
-#: speed once (fast_engine.run ran at 15-31 M samples/s from one fresh process to the next on
-#: one core, each steady for its life and its forks alike), so the best of several processes,
-#: not of one, is the code's figure
+#: engine worker processes per tree, called in turn: on this VM a fresh process runs the
+#: compiled kernel at a speed of its own, steady for its life (the rows
+#: baseline_fast_workers_* give fastest / slowest of a tree's workers in each run), so the
+#: best of several processes, not of one, is the code's figure
 WORKERS_PER_TREE = 3
 
 
@@ -214,13 +219,19 @@ class BaselineBench:
         for engine, duration, calls in (('fast', s.baseline_fast_s, s.baseline_calls),
                                         ('plain', s.baseline_plain_s, s.baseline_calls)):
             runs: Dict[str, List[Dict[str, float]]] = {k: [] for k in order}
+            by_worker: Dict[str, List[List[Dict[str, float]]]] = {
+                k: [[] for _ in self.workers[k]] for k in order}
             for c in range(max(calls, WORKERS_PER_TREE)):
                 for key in order:
-                    worker = self.workers[key][c % len(self.workers[key])]
-                    runs[key].append(worker.time(engine, duration))
+                    i = c % len(self.workers[key])
+                    by_worker[key][i].append(self.workers[key][i].time(engine, duration))
             for key in order:
+                runs[key] = [r for w in by_worker[key] for r in w]
                 v[f'baseline_{engine}_{key}'], v[f'baseline_{engine}_cpu_{key}'] = \
                     best_rates(runs[key])
+                # how far apart the processes of one tree ran the same code
+                bests = [best_rates(w)[0] for w in by_worker[key] if w]
+                v[f'baseline_{engine}_workers_{key}'] = max(bests) / min(bests)
             v[f'baseline_{engine}/old'] = (v[f'baseline_{engine}_this']
                                            / v[f'baseline_{engine}_old'])
             v[f'baseline_{engine}_cpu/old'] = (v[f'baseline_{engine}_cpu_this']
@@ -297,7 +308,7 @@ def method(r) -> List[str]:
         f'(`engine.run`, {s.baseline_plain_s:g} s), {s.baseline_calls} calls each per tree, '
         f"alternating between the two trees' worker processes, {WORKERS_PER_TREE} per tree "
         f'called in turn (`python -m mems_gyro_bench.engine_worker --cpu {ENGINE_CPU}`: all on '
-        'one core, as the cores of this VM change speed on their own, and several processes '
-        "because each draws its compiled kernel's speed once, 15-31 M samples/s), the best "
-        'call counting, in wall time and in process CPU time.',
+        'one core, and several processes because a process runs the compiled kernel at a speed '
+        'of its own: the rows "fastest / slowest of its worker processes" show by how much), '
+        'the best call counting, in wall time and in process CPU time.',
         '']

@@ -90,10 +90,9 @@ class KernelBench:
         """
         stream_ns of one gyro (``axes`` 1) or the triad, this thread held on core ``cpu``.
 
-        The cores of this VM change speed, each on its own, by up to 1.6 x over tens
-        of seconds (a process pinned to either core ran the kernel at 15-20 M samples/s
-        while one pinned to the other ran at 30 M, and minutes later the other way
-        round); a kernel to compare with a node pinned to ``cpu`` runs on that core,
+        The cores of a shared VM can change speed, each on its own, over tens of
+        seconds (case 9's ``bare_after/before`` row measures the drift during each
+        run); a kernel to compare with a node pinned to ``cpu`` runs on that core,
         next to the node's run in time.
         """
         designs = [self.design] if axes == 1 else self.triad

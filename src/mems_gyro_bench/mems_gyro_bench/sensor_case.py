@@ -35,9 +35,10 @@ second of the node's process over that span (what it would reach with the
 core to itself), and the node's loop samples per wall second over the bare
 kernel's: ``fast_engine.LoopStream`` of case 0 (one gyro or the triad) on the
 node's core, timed just before and just after the node's run, their mean.
-The cores of this VM change speed independently by up to 1.6 x over tens of
-seconds (:meth:`.kernel_case.KernelBench.stream_ns_on`), so a kernel timed
-once per round, on whichever core, is no measure of a node pinned to core 0.
+A shared machine's cores can change speed on their own
+(:meth:`.kernel_case.KernelBench.stream_ns_on`; the row ``bare_after/before``
+shows by how much during each run), so a kernel timed once per round, on
+whichever core, is no measure of a node pinned to core 0.
 """
 
 from __future__ import annotations
@@ -272,6 +273,6 @@ def method(r) -> List[str]:
         "their arrivals; per CPU second: the same over the node process's utime + stime "
         '(/proc) in that span; "/ bare": the loop samples per second of the node over the bare '
         f"kernel's (LoopStream of case 0 on core {NODE_CPU}, timed just before and just after "
-        'each run, their mean: the cores of this VM change speed on their own, by up to 1.6 x '
-        'over tens of seconds).',
+        'each run, their mean, as a core can change speed on its own: the row "the bare kernel '
+        'on core 0 after the run / before it" shows by how much).',
         '']

@@ -159,6 +159,9 @@ def test_bench_quick_baseline_runs_the_old_code_beside_this(tmp_path):
     assert old_core.startswith(str(root / 'install'))
     assert not this_core.startswith(str(tmp_path))
     (v,) = saved['rounds']
+    # each tree's workers each took a call: the spread is theirs, fastest over slowest
+    for tree in ('this', 'old'):
+        assert v[f'baseline_fast_workers_{tree}'] >= 1.0
     for part in ('graph', 'fast', 'plain'):
         assert v[f'baseline_{part}_this'] > 0 and v[f'baseline_{part}_old'] > 0
     text = out.read_text()

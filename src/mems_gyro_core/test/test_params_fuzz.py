@@ -91,9 +91,11 @@ def test_any_bytes_as_a_params_file_are_refused_or_read(tmp_path, raw):
     path = tmp_path / 'raw.yaml'
     path.write_bytes(raw)
     try:
-        read_params_file(str(path))
-    except ConfigError:
-        pass
+        flat = read_params_file(str(path))
+    except ConfigError as exc:
+        assert str(exc)                       # refused, saying why
+    else:
+        assert isinstance(flat, dict) and all(isinstance(k, str) for k in flat)
 
 
 @FUZZ
@@ -102,9 +104,11 @@ def test_any_document_shape_is_refused_or_read(tmp_path, doc, section):
     path = tmp_path / 'shape.yaml'
     path.write_text(yaml.safe_dump({section or '/**': doc}))
     try:
-        load_config(str(path))
-    except ConfigError:
-        pass
+        cfg = load_config(str(path))
+    except ConfigError as exc:
+        assert str(exc)                       # refused, saying why
+    else:
+        assert set(cfg.flat) <= set(SCHEMA_BY_NAME)     # read: only parameters it knows
 
 
 def test_known_value_of_the_wrong_type_names_the_key(tmp_path):

@@ -47,12 +47,12 @@ over 32 participant ports) less the shared memory. With shared memory, a
 survivor of a killed peer crashed in its own teardown: rclpy's
 ``destroy_node`` ended in a segmentation fault (exit -11 instead of 1) in 2
 of 2 full suites (RELIABILITY.md row 80), and the killed process's segments
-stay in /dev/shm. Over UDP neither happened in 5 full suites. Shared memory
-is faster: ``MEMS_GYRO_DDS_TRANSPORT=shm`` keeps rmw_fastrtps's transports,
-and the four-process lockstep measured 6.1 k against 5.4 k samples/s and
-188 against 209 us of CPU per loop sample (medians of 3 interleaved rounds
-of case 2's graph), the graph recording every topic 4.4 k against 3.9 k
-(``python -m mems_gyro_bench --cases graph,record``, once with each).
+stay in /dev/shm. Over UDP neither happened in 5 full suites.
+``MEMS_GYRO_DDS_TRANSPORT=shm`` keeps rmw_fastrtps's transports. Neither is
+the faster one beyond the machine's spread: ``python -m mems_gyro_bench
+--cases graph,record --repeats 3``, once with each, gave the four-process
+graph 7.27-7.35 k samples/s over UDP against 6.56-7.26 k with shared
+memory, and the graph recording every topic 4.41-4.43 k against 4.03-4.88 k.
 """
 
 from __future__ import annotations

@@ -35,6 +35,7 @@ recorder's flush period of 1 s: at most the last second of messages).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import os
 from pathlib import Path
@@ -120,7 +121,8 @@ def _recover(path: Path, topics: _Topics) -> BagFile:
     stats = BagFile(path.name)
     with open(path, 'rb') as f:
         reader = StreamReader(f, validate_crcs=True)
-        try:
+        # the torn record ends the reading: everything before it is kept
+        with contextlib.suppress(McapError, struct.error, ValueError, EOFError):
             for rec in reader.records:
                 if isinstance(rec, Schema):
                     schemas[rec.id] = rec
@@ -138,8 +140,6 @@ def _recover(path: Path, topics: _Topics) -> BagFile:
                     stats.add(t.cid, rec.log_time, len(rec.data))
                 elif isinstance(rec, Footer):
                     break
-        except (McapError, struct.error, ValueError, EOFError):
-            pass                  # the torn record: everything before it is kept
     out.finish()
     check = _read_complete(tmp, _Topics())
     if check is None or check.message_count != stats.message_count:

@@ -31,6 +31,7 @@ published and acknowledged. Exits 0 on SIGINT.
 """
 
 import argparse
+import contextlib
 import sys
 import time
 
@@ -140,11 +141,9 @@ def main() -> int:
             raise
         return 0
     finally:
-        try:
+        with contextlib.suppress(Exception):     # a teardown after a SIGINT shutdown
             node.destroy_node()
             rclpy.try_shutdown()
-        except Exception:  # noqa: BLE001
-            pass
 
 
 if __name__ == '__main__':
