@@ -19,7 +19,8 @@ Issue 12 restructured the code and asked that the graph and the kernel stay
 within 5 % of the code before it, the plain engine within 15 %, measured
 side by side.  Each round runs, for this tree and for the baseline
 (:mod:`.baseline`), one after the other and in alternating order from round
-to round: the four-process graph (R1, noise on, as case 2), the compiled
+to round: the four-process graph (R1, noise on, as case 2; both trees on
+one Fast DDS set-up, :func:`graph_env`, best of ``GRAPH_RUNS_PER_TREE``), the compiled
 kernel (``fast_engine.run``) and the plain reference engine
 (``engine.run``), the engines in persistent worker processes
 (:mod:`.engine_worker`: the same process setup for both, numba compiled
@@ -40,7 +41,7 @@ import sys
 import time
 from typing import Dict, IO, List, Optional, Sequence, Tuple
 
-from mems_gyro_nodes.dds_profile import TRANSPORT_ENV
+from mems_gyro_nodes.dds_profile import ENV as PROFILE_ENV, PROFILE_FILE, TRANSPORT_ENV
 
 from .baseline import Tree
 from .config import Sizes
@@ -63,6 +64,11 @@ ROWS = (
     ('8 before/after', 'baseline_graph/old', 'graph: this / {old}'),
     ('8 before/after', 'baseline_graph_cpu/old',
      'graph: CPU per loop sample, {old} / this (> 1: this spends less)'),
+    ('8 before/after', 'baseline_graph_old_defaults',
+     'four-process graph, {old} on Fast DDS defaults (no lease and heartbeat profile) '
+     '[samples/s]'),
+    ('8 before/after', 'baseline_graph_profile_cost',
+     'graph, {old}: with the profile / on Fast DDS defaults (what the profile costs)'),
     ('8 before/after', 'baseline_fast_this',
      'kernel fast_engine.run, R1 noise on, this code [samples/s]'),
     ('8 before/after', 'baseline_fast_old', 'kernel fast_engine.run, {old} [samples/s]'),
@@ -91,6 +97,8 @@ ENGINE_CPU = 0
 #: baseline_fast_workers_* give fastest / slowest of a tree's workers in each run), so the
 #: best of several processes, not of one, is the code's figure
 WORKERS_PER_TREE = 3
+#: graph runs per tree and round (four fresh processes each), the best counting
+GRAPH_RUNS_PER_TREE = 3
 
 
 class EngineWorker:
@@ -163,26 +171,46 @@ def best_rates(runs: Sequence[Dict[str, float]]) -> Tuple[float, float]:
     return wall, cpu
 
 
-def graph_env(key: str, tree: Tree) -> Dict[str, str]:
+def graph_env(key: str, tree: Tree, profile: bool = True) -> Dict[str, str]:
     """
-    Environment of a tree's graph: this tree on the baseline's transport.
+    Environment of a tree's graph: both trees on the same Fast DDS set-up.
 
     The code before issue 14 ran its nodes on rmw_fastrtps's ``LOCALHOST``
-    transports (shared memory and UDP); this one defaults to UDP loopback
-    alone, about 11 % slower (RELIABILITY.md row 80), and keeps shared memory
-    behind ``MEMS_GYRO_DDS_TRANSPORT=shm``.  The before/after measures the
-    code, so this tree's graph runs with shared memory too; case 2 measures
-    it on its default.
+    transports (shared memory and UDP) with Fast DDS's defaults; this one
+    defaults to UDP loopback alone (RELIABILITY.md row 80), keeps shared
+    memory behind ``MEMS_GYRO_DDS_TRANSPORT=shm``, and loads its lease and
+    heartbeat profile (``fastdds_profile.xml``, :mod:`mems_gyro_nodes.dds_profile`):
+    a reliable writer's heartbeat every 100 ms instead of 3 s, which costs each
+    write time of its own.  The before/after measures the code, so this tree
+    runs on shared memory and the baseline with the same profile file; with
+    ``profile`` false the baseline runs on its own defaults, which shows what
+    the profile costs.  Case 2 measures this tree on its default transport.
     """
     env = tree.env()
     if key == 'this':
         env[TRANSPORT_ENV] = 'shm'
+    elif profile:
+        env[PROFILE_ENV] = PROFILE_FILE
+    else:
+        env.pop(PROFILE_ENV, None)
     return env
 
 
 def round_order(r: int) -> Tuple[str, str]:
     """Which tree goes first in round ``r``: this one in even rounds, the baseline in odd."""
     return ('this', 'old') if r % 2 == 0 else ('old', 'this')
+
+
+def graph_turns(order: Sequence[str], runs: Optional[int] = None) -> List[str]:
+    """
+    Give the order of the graph runs of a round: a b b a a b ..., ``runs`` per tree.
+
+    Mirrored pairs, so that a drift of the machine over the round weighs on
+    both trees alike.
+    """
+    runs = GRAPH_RUNS_PER_TREE if runs is None else runs
+    pair = list(order) + list(order[::-1])
+    return (pair * runs)[:len(order) * runs]
 
 
 class BaselineBench:
@@ -208,7 +236,9 @@ class BaselineBench:
         return [f'# the baseline {self.trees["old"].label}: git archive into '
                 f'{self.trees["old"].shown_root}/tree, colcon build into its build/ and install/',
                 '# its graph: the commands of case 2, with its install/local_setup.bash sourced '
-                'instead of install/',
+                'instead of install/, and FASTDDS_DEFAULT_PROFILES_FILE set to the installed '
+                "mems_gyro_nodes/fastdds_profile.xml (once a round without it); this tree's graph "
+                'with MEMS_GYRO_DDS_TRANSPORT=shm',
                 'python -m mems_gyro_bench.engine_worker --params config/r1_paper.yaml '
                 f'--cpu {ENGINE_CPU}   '
                 '# stdin: {"engine": "fast", "duration_s": '
@@ -237,17 +267,35 @@ class BaselineBench:
             v[f'baseline_{engine}_cpu/old'] = (v[f'baseline_{engine}_cpu_this']
                                                / v[f'baseline_{engine}_cpu_old'])
 
+    def _graph(self, key: str, logs: str, name: str, profile: bool = True):
+        tree = self.trees[key]
+        return run_graph(tree.params, self.sizes.graph_duration_s, os.path.join(logs, name),
+                         ncpu=self.ncpu, base_env=graph_env(key, tree, profile))
+
     def _graphs(self, v: Dict[str, float], order: Sequence[str], logs: str) -> None:
-        for key in order:
-            tree = self.trees[key]
-            g = run_graph(tree.params, self.sizes.graph_duration_s,
-                          os.path.join(logs, f'baseline_graph_{key}'), ncpu=self.ncpu,
-                          base_env=graph_env(key, tree))
+        """
+        Each tree's graph GRAPH_RUNS_PER_TREE times (:func:`graph_turns`), the best counting.
+
+        Each run starts four processes, and each process draws a speed of its
+        own (see WORKERS_PER_TREE): the best of several runs is the code's
+        figure, as the best call is the engines'.  Then the baseline once on
+        its own Fast DDS defaults, for the cost of the profile.
+        """
+        turns = graph_turns(order)
+        best: Dict[str, object] = {}
+        for i, key in enumerate(turns):
+            g = self._graph(key, logs, f'baseline_graph_{key}_{i}')
+            if key not in best or g.rate > best[key].rate:
+                best[key] = g
+        for key, g in best.items():
             v[f'baseline_graph_{key}'] = g.rate
             v[f'baseline_graph_cpu_us_{key}'] = g.cpu_us_per_sample
         v['baseline_graph/old'] = v['baseline_graph_this'] / v['baseline_graph_old']
         v['baseline_graph_cpu/old'] = (v['baseline_graph_cpu_us_old']
                                        / v['baseline_graph_cpu_us_this'])
+        g = self._graph('old', logs, 'baseline_graph_old_defaults', profile=False)
+        v['baseline_graph_old_defaults'] = g.rate
+        v['baseline_graph_profile_cost'] = v['baseline_graph_old'] / g.rate
 
     def measure(self, v: Dict[str, float], r: int, logs: str) -> None:
         """Round ``r``'s before/after figures into ``v``."""
@@ -301,9 +349,15 @@ def method(r) -> List[str]:
         f'the colcon of this venv into `{b["root"]}/build` and `install` ({built}); its processes '
         "run with this workspace's install replaced by that one on the same venv. Each round, in "
         'alternating order (this first in rounds 1 and 3): the four-process graph '
-        f'({s.graph_duration_s:g} s simulated, as case 2) of each tree, on the transport of the '
-        f'baseline (shared memory and UDP: `{TRANSPORT_ENV}=shm` for this tree, whose default, '
-        'measured in case 2, is UDP alone); the kernel '
+        f'({s.graph_duration_s:g} s simulated, as case 2) of each tree, {GRAPH_RUNS_PER_TREE} '
+        f'runs per tree in the order {" ".join(graph_turns("ab"))}, the best counting, both '
+        'trees on the same Fast DDS '
+        "set-up: rmw_fastrtps's `LOCALHOST` transports (shared memory and UDP, the baseline's; "
+        f'`{TRANSPORT_ENV}=shm` for this tree, whose default, measured in case 2, is UDP alone) '
+        "and this tree's lease and heartbeat profile "
+        f'(`{PROFILE_ENV}` set to the installed `mems_gyro_nodes/fastdds_profile.xml` for the '
+        'baseline, which has none), then '
+        'the baseline once on Fast DDS defaults (the row "what the profile costs"); the kernel '
         f'(`fast_engine.run`, {s.baseline_fast_s:g} s simulated) and the plain engine '
         f'(`engine.run`, {s.baseline_plain_s:g} s), {s.baseline_calls} calls each per tree, '
         f"alternating between the two trees' worker processes, {WORKERS_PER_TREE} per tree "
