@@ -221,6 +221,10 @@ def test_bad_parameters_stop_gyro_sensor_with_the_key(graph, tmp_path):
                                               'use_sim_time:=true'])
     r = p.wait(60)
     assert r.returncode == 2 and 'sensor.real_time_factor' in r.output
+    p = graph.start_node('gyro_sensor', args=['--ros-args', '--params-file', R1, '-p',
+                                              'sensor.kernel_cpu:=1023'])
+    r = p.wait(60)
+    assert r.returncode == 2 and 'sensor.kernel_cpu = 1023: not a core' in r.output
 
 
 def test_record_an_imu_data_raw_run(graph, probe, tmp_path):

@@ -187,6 +187,43 @@ def test_best_rates_and_alternation():
     assert [baseline_case.round_order(r)[0] for r in range(4)] == ['this', 'old'] * 2
 
 
+def test_both_trees_graphs_run_on_one_dds_setup_best_of_abba(monkeypatch, tmp_path):
+    from mems_gyro_nodes.dds_profile import ENV, PROFILE_FILE, TRANSPORT_ENV
+    tree = baseline.this_tree('config/r1_paper.yaml')
+    monkeypatch.delenv(ENV, raising=False)
+    this_env = baseline_case.graph_env('this', tree)
+    assert this_env[TRANSPORT_ENV] == 'shm' and ENV not in this_env
+    assert baseline_case.graph_env('old', tree)[ENV] == PROFILE_FILE
+    assert ENV not in baseline_case.graph_env('old', tree, profile=False)
+
+    calls = []
+    rates = iter([100.0, 80.0, 90.0, 120.0, 50.0])   # this, old, old, this, old on defaults
+
+    class Graph:
+
+        def __init__(self, rate):
+            self.rate, self.cpu_us_per_sample = rate, 1e6 / rate
+
+    def fake_run_graph(params, duration_s, log_dir, ncpu, base_env):
+        calls.append((os.path.basename(log_dir), base_env.get(ENV), base_env.get(TRANSPORT_ENV)))
+        return Graph(next(rates))
+    monkeypatch.setattr(baseline_case, 'run_graph', fake_run_graph)
+    monkeypatch.setattr(baseline_case, 'GRAPH_RUNS_PER_TREE', 2)
+    assert baseline_case.graph_turns('ab', 3) == list('abbaab')
+    bb = baseline_case.BaselineBench.__new__(baseline_case.BaselineBench)
+    bb.trees, bb.sizes, bb.ncpu = {'this': tree, 'old': tree}, config.Sizes(), 2
+    v = {}
+    bb._graphs(v, ('this', 'old'), str(tmp_path))
+    assert [c[0] for c in calls] == ['baseline_graph_this_0', 'baseline_graph_old_1',
+                                     'baseline_graph_old_2', 'baseline_graph_this_3',
+                                     'baseline_graph_old_defaults']
+    assert [c[1] for c in calls] == [None, PROFILE_FILE, PROFILE_FILE, None, None]
+    assert v['baseline_graph_this'] == 120.0 and v['baseline_graph_old'] == 90.0
+    assert v['baseline_graph/old'] == pytest.approx(120.0 / 90.0)
+    assert v['baseline_graph_cpu/old'] == pytest.approx(120.0 / 90.0)
+    assert v['baseline_graph_profile_cost'] == pytest.approx(90.0 / 50.0)
+
+
 def test_consumer_tally_reads_cdr_stamps():
     def msg(ns):
         return b'\x00\x01\x00\x00' + struct.pack('<iI', ns // 10**9, ns % 10**9) + b'imu_link'
@@ -215,6 +252,15 @@ def test_sensor_figures_of_one_run():
     assert ov['sensor.axes'] == 3 and ov['imu.rate_hz'] == 1000.0
     assert ov['sensor.real_time_factor'] == 1e6 and ov['wait_for_observers'] == 1
     assert '--period-ns' in sensor_case.consumer_argv(10, 1000)
+    assert f['cores'] == pytest.approx(0.5)          # 1 CPU s over 2 wall s
+    assert 'sensor.kernel_cpu' not in ov
+    two = sensor_case.overrides(1, 1000, 2.5, sensor_case.TWO_CORES)
+    assert two['sensor.kernel_cpu'] == sensor_case.NODE_CPU
+    assert sensor_case.node_cpus(sensor_case.TWO_CORES) == sensor_case.CONSUMER_CPU
+    assert sensor_case.node_cpus(sensor_case.ONE_CORE) == sensor_case.NODE_CPU
+    k1, k2 = sensor_case.key(1, 1000), sensor_case.key(1, 1000, sensor_case.TWO_CORES)
+    assert k1 != k2 and k2 + '/bare' in sensor_case.TARGETS
+    assert k1 + '/bare' not in sensor_case.TARGETS and k1 + '_rtf' in sensor_case.TARGETS
 
 
 def test_each_sensor_run_is_held_against_the_bare_kernel_timed_around_it(monkeypatch):
@@ -222,8 +268,8 @@ def test_each_sensor_run_is_held_against_the_bare_kernel_timed_around_it(monkeyp
              'last_stamp_ns': 20 * 10**9, 'irregular': 0}
     runs = []
 
-    def fake_run(params, axes, rate, d, log_dir):
-        runs.append((axes, rate))
+    def fake_run(params, axes, rate, d, log_dir, layout):
+        runs.append((axes, rate, layout))
         return tally, 1.0, 1e6, ['cmd']
 
     monkeypatch.setattr(sensor_case, 'run_sensor', fake_run)
@@ -236,7 +282,7 @@ def test_each_sensor_run_is_held_against_the_bare_kernel_timed_around_it(monkeyp
 
     v = {'single_ns': 1000.0, 'single_cpu_ns': 1000.0}   # case 0's, on another core: unused
     sb = sensor_case.SensorBench('p.yaml', {1: 20.0, 3: 1.0})
-    sb.measure(v, '/nonexistent', runs=[(1, 200)], bare_on_core=bare)
+    sb.measure(v, '/nonexistent', runs=[(1, 200, sensor_case.ONE_CORE)], bare_on_core=bare)
     k = sensor_case.key(1, 200)
     assert asked == [(1, sensor_case.NODE_CPU, 0), (1, sensor_case.NODE_CPU, 1)]
     assert v[f'{k}_bare_ns'] == 50.0 and v[f'{k}_bare_cpu_ns'] == 40.0
@@ -285,7 +331,7 @@ def test_table_rows_of_the_new_cases_with_targets_marks_and_bounds():
     assert 'This code spends 23% more CPU per sample than e4ea0d6' in text   # plain: a regression
     assert 'In CPU time it holds' in text                                    # kernel: the machine
     assert 'Missed: `baseline_fast/old` = 0.92' in text
-    assert 'gyro_sensor, one axis at 200 Hz: real-time factor 10.00' in text
+    assert 'gyro_sensor, one axis at 200 Hz, one core: real-time factor 10.00' in text
     assert 'at the start of each round: 1.00 1.00 1.00; 9.00 5.00 2.00' in text
     assert 'exported with `git archive` into `out/baseline/e4ea0d6895a2/tree`' in text
 

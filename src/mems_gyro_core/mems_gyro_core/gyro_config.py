@@ -159,6 +159,7 @@ class SensorParams:
     real_time_factor: float
     update_period_s: float
     max_chunk_s: float
+    kernel_cpu: int
     diagnostics_period_s: float
     settle_time_s: float
 

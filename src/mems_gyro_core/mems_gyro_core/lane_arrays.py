@@ -25,7 +25,7 @@ about a constant.  Every compiled runner (:mod:`mems_gyro_core.fast_engine`,
 
 from __future__ import annotations
 
-from typing import Dict, Optional, Sequence
+from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
 
@@ -179,7 +179,8 @@ class LaneArrays:
 
     def advance(self, k0: int, nk: int, m0: int, m1: int, sched: np.ndarray, rates: np.ndarray,
                 out_a: np.ndarray, out_b: np.ndarray, temps: Optional[np.ndarray] = None,
-                trace_every: int = 0, out_t: Optional[np.ndarray] = None):
+                trace_every: int = 0, out_t: Optional[np.ndarray] = None,
+                on_kernel: Optional[Callable[[], None]] = None):
         """
         Lanes m0..m1-1 over samples k0..k0+nk-1 from ``sched`` (updated); (n_a, n_b) made.
 
@@ -188,6 +189,8 @@ class LaneArrays:
         With ``trace_every``, the raw (nondimensional) rate and quadrature
         estimates of every sample k with k % trace_every == 0 go to
         ``out_t[i, 0|1, m]``; their number is :attr:`last_traces` after the call.
+        ``on_kernel`` is called just before the compiled kernel starts, which
+        releases the GIL (:class:`~mems_gyro_core.kernel_thread.KernelThread`).
         """
         width = next(w for w in LANE_WIDTHS if w >= m1 - m0)
         dv = self.device
@@ -201,6 +204,8 @@ class LaneArrays:
             grown[:self.tune_records.shape[0]] = self.tune_records
             self.tune_records = grown
         n_out_c = np.zeros(1, dtype=np.int64)
+        if on_kernel is not None:
+            on_kernel()
         na, nb, n_tr = advance_lanes(
             (0,) * width, (0,) * self.nc, (0,) * self.nl, (0,) * self.nb, (0,) * self.nd,
             k0, nk, m0, m1, self.n_phase, self.block, self.stale, self.addon,

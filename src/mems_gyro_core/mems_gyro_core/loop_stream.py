@@ -24,7 +24,7 @@ calls; its numbers equal the plain engine's for the same per-sample rates.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence
 
 import numpy as np
 
@@ -98,13 +98,15 @@ class LoopStream:
     def members(self) -> int:
         return self.arrays.members
 
-    def advance(self, rates: np.ndarray, temperature_degc=None) -> ChunkOutput:
+    def advance(self, rates: np.ndarray, temperature_degc=None,
+                on_kernel: Optional[Callable[[], None]] = None) -> ChunkOutput:
         """
         Run loop samples k..k+n-1 with ``rates`` (M, n) [rad/s]; the outputs they complete.
 
         ``temperature_degc`` (a scalar or one per member, with a temperature
         input configured) is held from sample k on, in place of the profile:
         what ``SensePlant.set_temperature`` does in the plain engine.
+        ``on_kernel``: called just before each call of the compiled kernel.
         """
         a = self.arrays
         rates = np.asarray(rates, dtype=np.float64)
@@ -127,7 +129,8 @@ class LoopStream:
             out_a = np.zeros((_max_outputs(nk, a.outputs.samples_per_output), N_A, a.members))
             out_b = np.zeros((_max_outputs(nk, a.imu_outputs.samples_per_output), N_B,
                               a.members))
-            na, nb = a.advance(self.k, nk, 0, a.members, a.sched, r, out_a, out_b)
+            na, nb = a.advance(self.k, nk, 0, a.members, a.sched, r, out_a, out_b,
+                               on_kernel=on_kernel)
             parts_a.append(out_a[:na])
             parts_b.append(out_b[:nb])
             self.k += nk

@@ -90,6 +90,10 @@ SENSOR_SCHEMA: Tuple[ParamSpec, ...] = (
     _d('sensor.max_chunk_s', 0.05,
        'most simulated time per kernel call (bounds the wait of callbacks and diagnostics)',
        1e-5, 100.0, 's'),
+    _i('sensor.kernel_cpu', -1,
+       "gyro_sensor: pin the thread that runs the compiled loop to this CPU core; the node's "
+       'ROS work (publishing, callbacks, DDS) runs beside it on the cores of the process '
+       '(MEMS_GYRO_CPUS); -1: no pinning of its own', -1, 1023),
     _d('sensor.diagnostics_period_s', 1.0, 'period of /diagnostics (wall time)', 0.01, 3600.0,
        's'),
     _d('sensor.settle_time_s', 0.0,

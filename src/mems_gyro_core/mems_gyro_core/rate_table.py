@@ -115,6 +115,25 @@ def _hold(k0, period_ns, stamps, values, out):  # pragma: no cover - compiled
         i = end
 
 
+def hold_rates(k0: int, period_ns: float, stamps: np.ndarray, values: np.ndarray,
+               out: np.ndarray) -> None:
+    """
+    Fill ``out`` as :func:`_hold` does; one fill when the scenario samples hold one value.
+
+    A constant rate, or a step long past (R1's scenario), gives every loop
+    sample of the chunk that same value whichever segment it falls in, so
+    finding the segments (a stamp walk per scenario sample, about 7 % of
+    gyro_sensor's time over the kernel's at R1) changes no bit.  "The same
+    value" is the same bits: 0.0 and -0.0 compare equal as floats but are not
+    one value here.
+    """
+    bits = values.view(np.int64)
+    if len(bits) and (bits == bits[0]).all():
+        out.fill(values[0])
+    else:
+        _hold(k0, period_ns, stamps, values, out)
+
+
 class RateTable:
     """
     The scenario's rate at each loop sample, as ``engine.run_loop`` gets it from RateHold.
@@ -148,7 +167,7 @@ class RateTable:
         if not np.isfinite(values).all():
             raise InputError('non-finite rate_input')
         out = np.empty(k1 - k0)
-        _hold(k0, self._period_ns, stamps, values, out)
+        hold_rates(k0, self._period_ns, stamps, values, out)
         return out
 
 

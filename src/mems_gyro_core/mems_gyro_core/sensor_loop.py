@@ -32,7 +32,7 @@ compare it with ``fast_engine.run`` on the same held profile).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import List, Optional, Tuple
+from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 
@@ -164,11 +164,13 @@ class SensorLoop:
         return self.motion.values_at(self._stamps.stamps(k0, k1))
 
     # -- the loop ---------------------------------------------------------------------
-    def advance(self, target_ns: int, max_samples: int) -> List[ImuChunk]:
+    def advance(self, target_ns: int, max_samples: int,
+                on_kernel: Optional[Callable[[], None]] = None) -> List[ImuChunk]:
         """
         Simulate the loop samples stamped at or before ``target_ns`` (from the epoch).
 
         At most ``max_samples`` of them; returns the IMU samples completed.
+        ``on_kernel``: called just before the compiled kernel starts (if it does).
         """
         k0 = self.stream.k
         k1 = self._stamps.last_at_or_before(int(target_ns)) + 1
@@ -177,7 +179,7 @@ class SensorLoop:
         k1 = min(k1, k0 + max_samples)
         if k1 <= k0:
             return []
-        out = self.stream.advance(self.rates(k0, k1))
+        out = self.stream.advance(self.rates(k0, k1), on_kernel=on_kernel)
         if self.motion is not None:
             self.motion.commit(self._stamps.stamps(k1 - 1, k1)[0])
         est = out.estimates

@@ -87,6 +87,22 @@ def test_boundaries_on_sample_instants_before_and_after_the_stamps():
         assert_same(k0, p, [t[0] - 1, t[39] + 10 ** 6], 40)          # profile longer: one segment
 
 
+def test_one_held_value_is_one_fill_with_the_same_bits():
+    p = 1e9 / 120000.0
+    t = [int(np.rint(k * p)) for k in range(400)]
+    stamps = np.array([t[0] - 1] + t[7:400:11], dtype=np.int64)
+    for values in (np.full(len(stamps), 0.0872664625997), np.full(len(stamps), -0.0),
+                   np.where(np.arange(len(stamps)) % 2, -0.0, 0.0),   # equal floats, not bits
+                   np.r_[np.full(len(stamps) - 1, 1.5), 2.5]):       # the last one differs
+        want, got = np.full(380, np.nan), np.full(380, np.nan)
+        hold_per_sample(3, p, stamps, values, want)
+        rate_table.hold_rates(3, p, stamps, values, got)
+        np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64))
+    mixed = np.full(380, np.nan)
+    rate_table.hold_rates(3, p, stamps, np.where(np.arange(len(stamps)) % 2, -0.0, 0.0), mixed)
+    assert np.signbit(mixed).any() and not np.signbit(mixed).all()
+
+
 def test_rate_table_chunks_mid_segment_equal_one_chunk(r1_cfg):
     # chunks that start mid-segment (k0 > 0) give the same rates as one chunk over the span
     from mems_gyro_core.design import build_design

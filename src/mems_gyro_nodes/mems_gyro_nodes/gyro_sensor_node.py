@@ -31,6 +31,7 @@ its real-time factor and publishes every output late rather than drop one.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from typing import Optional
@@ -38,6 +39,7 @@ from typing import Optional
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from mems_gyro_core import topics
+from mems_gyro_core.kernel_thread import KernelThread
 from mems_gyro_core.live_sensor import assess, ERROR, HealthInput, RealTimeMeter, WallPacer
 from mems_gyro_core.motion_input import REASONS
 from mems_gyro_core.params import ConfigError
@@ -84,7 +86,12 @@ class GyroSensorNode(Node):
         if sc.real_time_factor != 1.0 and (self.sim_time or sc.source != 'scenario'):
             raise ConfigError('sensor.real_time_factor: only the scenario source in wall-clock '
                               'mode has a pace of its own (sim time and topic inputs set it)')
+        cores = sorted(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else []
+        if sc.kernel_cpu >= 0 and cores and sc.kernel_cpu not in cores:
+            raise ConfigError(f'sensor.kernel_cpu = {sc.kernel_cpu}: not a core this process may '
+                              f'run on ({", ".join(map(str, cores))}; -1: no pinning)')
         self.loop = SensorLoop(self.cfg)
+        self.kernel = KernelThread(self.loop, sc.kernel_cpu)
         self.codec = ImuCodec(self.cfg.imu.frame_id, self.loop.variances())
         self.variances = self.loop.variances()
         self.imu_pub = self.create_publisher(Imu, topics.IMU_DATA_RAW, IMU_QOS)
@@ -206,20 +213,18 @@ class GyroSensorNode(Node):
             return
         t0 = time.perf_counter()
         self._pending = False
-        while not self.loop.done:
-            k = self.loop.stream.k
-            try:
-                chunks = self.loop.advance(target, self._max_samples)
-            except (FloatingPointError, ValueError, RuntimeError) as exc:
-                self.fail(f'{type(exc).__name__}: {exc}')
-                return
-            for c in chunks:
-                self._publish_imu(self.codec.pack_many(c.stamps_ns, c.angular))
-            if self.loop.stream.k == k:
-                break
-            if time.perf_counter() - t0 > TICK_BUDGET_S:
-                self._pending = True
-                break
+
+        def more() -> bool:     # asked before each further chunk starts
+            self._pending = time.perf_counter() - t0 > TICK_BUDGET_S
+            return not self._pending
+        try:
+            # chunk i is published while the kernel thread computes chunk i + 1
+            for chunks in self.kernel.chunks(target, self._max_samples, more):
+                for c in chunks:
+                    self._publish_imu(self.codec.pack_many(c.stamps_ns, c.angular))
+        except (FloatingPointError, ValueError, RuntimeError) as exc:
+            self.fail(f'{type(exc).__name__}: {exc}')
+            return
         busy = time.perf_counter() - t0
         self.meter.add_busy(int(busy * 1e9))
         self.meter.mark(time.monotonic_ns(), self.loop.simulated_ns)
@@ -358,6 +363,11 @@ class GyroSensorNode(Node):
         extra = '' if m is None else f'; inputs accepted {m.accepted}, rejected {m.rejected}'
         self.get_logger().info(f'done: {self.loop.simulated_ns * 1e-9:.6f} s simulated, '
                                f'{self.loop.imu_count} imu/data_raw messages{extra}')
+
+    def destroy_node(self) -> None:
+        """Destroy the node once its kernel thread has ended."""
+        self.kernel.close()
+        super().destroy_node()
 
 
 def spin_sensor(node: GyroSensorNode, executor) -> int:
