@@ -64,11 +64,6 @@ ROWS = (
     ('8 before/after', 'baseline_graph/old', 'graph: this / {old}'),
     ('8 before/after', 'baseline_graph_cpu/old',
      'graph: CPU per loop sample, {old} / this (> 1: this spends less)'),
-    ('8 before/after', 'baseline_graph_old_defaults',
-     'four-process graph, {old} on Fast DDS defaults (no lease and heartbeat profile) '
-     '[samples/s]'),
-    ('8 before/after', 'baseline_graph_profile_cost',
-     'graph, {old}: with the profile / on Fast DDS defaults (what the profile costs)'),
     ('8 before/after', 'baseline_fast_this',
      'kernel fast_engine.run, R1 noise on, this code [samples/s]'),
     ('8 before/after', 'baseline_fast_old', 'kernel fast_engine.run, {old} [samples/s]'),
@@ -171,7 +166,7 @@ def best_rates(runs: Sequence[Dict[str, float]]) -> Tuple[float, float]:
     return wall, cpu
 
 
-def graph_env(key: str, tree: Tree, profile: bool = True) -> Dict[str, str]:
+def graph_env(key: str, tree: Tree) -> Dict[str, str]:
     """
     Environment of a tree's graph: both trees on the same Fast DDS set-up.
 
@@ -180,19 +175,16 @@ def graph_env(key: str, tree: Tree, profile: bool = True) -> Dict[str, str]:
     defaults to UDP loopback alone (RELIABILITY.md row 80), keeps shared
     memory behind ``MEMS_GYRO_DDS_TRANSPORT=shm``, and loads its lease and
     heartbeat profile (``fastdds_profile.xml``, :mod:`mems_gyro_nodes.dds_profile`):
-    a reliable writer's heartbeat every 100 ms instead of 3 s, which costs each
-    write time of its own.  The before/after measures the code, so this tree
-    runs on shared memory and the baseline with the same profile file; with
-    ``profile`` false the baseline runs on its own defaults, which shows what
-    the profile costs.  Case 2 measures this tree on its default transport.
+    a reliable writer's heartbeat every 100 ms instead of 3 s, a set-up and
+    not the code.  The before/after measures the code, so this tree runs on
+    shared memory and the baseline with the same profile file.  Case 2
+    measures this tree on its default transport.
     """
     env = tree.env()
     if key == 'this':
         env[TRANSPORT_ENV] = 'shm'
-    elif profile:
-        env[PROFILE_ENV] = PROFILE_FILE
     else:
-        env.pop(PROFILE_ENV, None)
+        env[PROFILE_ENV] = PROFILE_FILE
     return env
 
 
@@ -237,8 +229,8 @@ class BaselineBench:
                 f'{self.trees["old"].shown_root}/tree, colcon build into its build/ and install/',
                 '# its graph: the commands of case 2, with its install/local_setup.bash sourced '
                 'instead of install/, and FASTDDS_DEFAULT_PROFILES_FILE set to the installed '
-                "mems_gyro_nodes/fastdds_profile.xml (once a round without it); this tree's graph "
-                'with MEMS_GYRO_DDS_TRANSPORT=shm',
+                "mems_gyro_nodes/fastdds_profile.xml; this tree's graph with "
+                'MEMS_GYRO_DDS_TRANSPORT=shm',
                 'python -m mems_gyro_bench.engine_worker --params config/r1_paper.yaml '
                 f'--cpu {ENGINE_CPU}   '
                 '# stdin: {"engine": "fast", "duration_s": '
@@ -267,10 +259,10 @@ class BaselineBench:
             v[f'baseline_{engine}_cpu/old'] = (v[f'baseline_{engine}_cpu_this']
                                                / v[f'baseline_{engine}_cpu_old'])
 
-    def _graph(self, key: str, logs: str, name: str, profile: bool = True):
+    def _graph(self, key: str, logs: str, name: str):
         tree = self.trees[key]
         return run_graph(tree.params, self.sizes.graph_duration_s, os.path.join(logs, name),
-                         ncpu=self.ncpu, base_env=graph_env(key, tree, profile))
+                         ncpu=self.ncpu, base_env=graph_env(key, tree))
 
     def _graphs(self, v: Dict[str, float], order: Sequence[str], logs: str) -> None:
         """
@@ -278,8 +270,7 @@ class BaselineBench:
 
         Each run starts four processes, and each process draws a speed of its
         own (see WORKERS_PER_TREE): the best of several runs is the code's
-        figure, as the best call is the engines'.  Then the baseline once on
-        its own Fast DDS defaults, for the cost of the profile.
+        figure, as the best call is the engines'.
         """
         turns = graph_turns(order)
         best: Dict[str, object] = {}
@@ -293,9 +284,6 @@ class BaselineBench:
         v['baseline_graph/old'] = v['baseline_graph_this'] / v['baseline_graph_old']
         v['baseline_graph_cpu/old'] = (v['baseline_graph_cpu_us_old']
                                        / v['baseline_graph_cpu_us_this'])
-        g = self._graph('old', logs, 'baseline_graph_old_defaults', profile=False)
-        v['baseline_graph_old_defaults'] = g.rate
-        v['baseline_graph_profile_cost'] = v['baseline_graph_old'] / g.rate
 
     def measure(self, v: Dict[str, float], r: int, logs: str) -> None:
         """Round ``r``'s before/after figures into ``v``."""
@@ -356,8 +344,7 @@ def method(r) -> List[str]:
         f'`{TRANSPORT_ENV}=shm` for this tree, whose default, measured in case 2, is UDP alone) '
         "and this tree's lease and heartbeat profile "
         f'(`{PROFILE_ENV}` set to the installed `mems_gyro_nodes/fastdds_profile.xml` for the '
-        'baseline, which has none), then '
-        'the baseline once on Fast DDS defaults (the row "what the profile costs"); the kernel '
+        'baseline, which has none); the kernel '
         f'(`fast_engine.run`, {s.baseline_fast_s:g} s simulated) and the plain engine '
         f'(`engine.run`, {s.baseline_plain_s:g} s), {s.baseline_calls} calls each per tree, '
         f"alternating between the two trees' worker processes, {WORKERS_PER_TREE} per tree "

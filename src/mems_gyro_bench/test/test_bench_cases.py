@@ -194,10 +194,9 @@ def test_both_trees_graphs_run_on_one_dds_setup_best_of_abba(monkeypatch, tmp_pa
     this_env = baseline_case.graph_env('this', tree)
     assert this_env[TRANSPORT_ENV] == 'shm' and ENV not in this_env
     assert baseline_case.graph_env('old', tree)[ENV] == PROFILE_FILE
-    assert ENV not in baseline_case.graph_env('old', tree, profile=False)
 
     calls = []
-    rates = iter([100.0, 80.0, 90.0, 120.0, 50.0])   # this, old, old, this, old on defaults
+    rates = iter([100.0, 80.0, 90.0, 120.0])   # this, old, old, this
 
     class Graph:
 
@@ -215,13 +214,12 @@ def test_both_trees_graphs_run_on_one_dds_setup_best_of_abba(monkeypatch, tmp_pa
     v = {}
     bb._graphs(v, ('this', 'old'), str(tmp_path))
     assert [c[0] for c in calls] == ['baseline_graph_this_0', 'baseline_graph_old_1',
-                                     'baseline_graph_old_2', 'baseline_graph_this_3',
-                                     'baseline_graph_old_defaults']
-    assert [c[1] for c in calls] == [None, PROFILE_FILE, PROFILE_FILE, None, None]
+                                     'baseline_graph_old_2', 'baseline_graph_this_3']
+    assert [c[1] for c in calls] == [None, PROFILE_FILE, PROFILE_FILE, None]
+    assert [c[2] for c in calls] == ['shm', None, None, 'shm']
     assert v['baseline_graph_this'] == 120.0 and v['baseline_graph_old'] == 90.0
     assert v['baseline_graph/old'] == pytest.approx(120.0 / 90.0)
     assert v['baseline_graph_cpu/old'] == pytest.approx(120.0 / 90.0)
-    assert v['baseline_graph_profile_cost'] == pytest.approx(90.0 / 50.0)
 
 
 def test_consumer_tally_reads_cdr_stamps():
