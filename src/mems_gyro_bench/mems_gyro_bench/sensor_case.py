@@ -42,8 +42,8 @@ whichever core, is no measure of a node pinned to core 0.
 
 Each run goes twice, in two layouts of the node's threads. "One core": every
 thread on core 0, as issue 9's "on one core" asks of the real-time factor;
-the DDS writes then take the kernel's core (about 15 us each: at 1 kHz a
-single axis spends about half the kernel's time on them). "Two cores": the
+the DDS writes then take the kernel's core (one per message: at 1 kHz a
+single axis loses most of its speed to them). "Two cores": the
 kernel thread on core 0 (``sensor.kernel_cpu``,
 :class:`mems_gyro_core.kernel_thread.KernelThread`), the node's ROS work on
 core 1 beside the consumer (``MEMS_GYRO_CPUS=1``), which is what "ROS

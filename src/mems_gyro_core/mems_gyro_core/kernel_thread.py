@@ -16,10 +16,11 @@
 The sensor's loop one chunk ahead of its caller, on a thread of its own.
 
 gyro_sensor publishes one message per output instant, and at 1 kHz the
-reliable DDS writes of a chunk take about half as long as the kernel that
-computed it (issue 9). The compiled kernel releases the GIL, so while a
-worker thread computes chunk i + 1 the caller publishes chunk i: with a
-second core, the writes no longer add to the physics' time. Nothing else
+reliable DDS writes of a chunk take a large share of the time of the kernel
+that computed it (issue 9; ``make bench``, case 9, shows both). The
+compiled kernel releases the GIL, so while a worker thread computes chunk
+i + 1 the caller publishes chunk i: with a second core, the writes no
+longer add to the physics' time. Nothing else
 changes: the chunks are those :meth:`SensorLoop.advance` gives called in
 turn (the same samples, the same numbers), handed over in order, and the
 loop's state is touched by the worker alone: the caller reads the loop only

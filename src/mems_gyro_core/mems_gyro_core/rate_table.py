@@ -122,10 +122,10 @@ def hold_rates(k0: int, period_ns: float, stamps: np.ndarray, values: np.ndarray
 
     A constant rate, or a step long past (R1's scenario), gives every loop
     sample of the chunk that same value whichever segment it falls in, so
-    finding the segments (a stamp walk per scenario sample, about 7 % of
-    gyro_sensor's time over the kernel's at R1) changes no bit.  "The same
-    value" is the same bits: 0.0 and -0.0 compare equal as floats but are not
-    one value here.
+    skipping the search for the segments (a stamp walk per scenario sample,
+    which gyro_sensor paid on every chunk of R1) changes no bit.  "The same
+    value" is the same bits: 0.0 and -0.0 compare equal as floats but are
+    not one value here.
     """
     bits = values.view(np.int64)
     if len(bits) and (bits == bits[0]).all():
