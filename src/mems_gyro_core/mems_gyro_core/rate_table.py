@@ -91,16 +91,19 @@ def _first_at(k0, period_ns, s, lo, hi):  # pragma: no cover - compiled
 
 
 @jit_kernel
-def _hold(k0, period_ns, stamps, values, out):  # pragma: no cover - compiled
+def _hold(k0, period_ns, stamps, values, bits, out):  # pragma: no cover - compiled
     """
     RateHold: out[i] = the value of the last scenario sample stamped at or before stamp(k0 + i).
 
     stamp(k) = rint(k * period_ns) (round half to even, like Python's round and numpy's rint);
     a sample before stamps[0] holds values[0], one at or after stamps[-1] holds values[-1]
     (RateTable passes stamps that start at or before stamp(k0) and end after the last sample).
-    Each held segment's first and last sample are found once (:func:`_first_at`) and the
-    segment is filled by one slice assignment: rounding every sample's time was gyro_sensor's
-    main overhead over the kernel (issue 9).
+    Each held run's first and last sample are found once (:func:`_first_at`) and the run is
+    filled by one slice assignment: rounding every sample's time was gyro_sensor's main
+    overhead over the kernel (issue 9). A run is as many consecutive scenario samples as hold
+    the same value, ``bits`` (``values`` viewed as int64) saying which: 0.0 and -0.0 compare
+    equal as floats but are not one value here. A constant rate, or a step long past (R1's
+    scenario), is then one run per chunk, with no stamp walk inside it.
     """
     n = out.shape[0]
     last = stamps.shape[0] - 1
@@ -110,28 +113,13 @@ def _hold(k0, period_ns, stamps, values, out):  # pragma: no cover - compiled
         ts = _stamp(k0 + i, period_ns)
         while j < last and stamps[j + 1] <= ts:
             j += 1
-        end = n if j == last else _first_at(k0, period_ns, stamps[j + 1], i + 1, n)
+        e = j
+        while e < last and bits[e + 1] == bits[j]:
+            e += 1
+        end = n if e == last else _first_at(k0, period_ns, stamps[e + 1], i + 1, n)
         out[i:end] = values[j]       # a fill numba vectorises (a scalar loop it did not)
         i = end
-
-
-def hold_rates(k0: int, period_ns: float, stamps: np.ndarray, values: np.ndarray,
-               out: np.ndarray) -> None:
-    """
-    Fill ``out`` as :func:`_hold` does; one fill when the scenario samples hold one value.
-
-    A constant rate, or a step long past (R1's scenario), gives every loop
-    sample of the chunk that same value whichever segment it falls in, so
-    skipping the search for the segments (a stamp walk per scenario sample,
-    which gyro_sensor paid on every chunk of R1) changes no bit.  "The same
-    value" is the same bits: 0.0 and -0.0 compare equal as floats but are
-    not one value here.
-    """
-    bits = values.view(np.int64)
-    if len(bits) and (bits == bits[0]).all():
-        out.fill(values[0])
-    else:
-        _hold(k0, period_ns, stamps, values, out)
+        j = e
 
 
 class RateTable:
@@ -167,7 +155,7 @@ class RateTable:
         if not np.isfinite(values).all():
             raise InputError('non-finite rate_input')
         out = np.empty(k1 - k0)
-        hold_rates(k0, self._period_ns, stamps, values, out)
+        _hold(k0, self._period_ns, stamps, values, values.view(np.int64), out)
         return out
 
 

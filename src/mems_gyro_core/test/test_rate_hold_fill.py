@@ -35,17 +35,22 @@ def hold_per_sample(k0, period_ns, stamps, values, out):
         out[i] = values[j]
 
 
-def both(k0, period_ns, stamps, n):
+def hold(k0, period_ns, stamps, values, out):
+    rate_table._hold(k0, period_ns, stamps, values, values.view(np.int64), out)
+
+
+def both(k0, period_ns, stamps, n, repeat=1):
     stamps = np.asarray(stamps, dtype=np.int64)
-    values = np.arange(1.0, len(stamps) + 1.0)       # one value per segment: a shift shows
+    # one value per segment (a shift shows), or runs of ``repeat`` equal values (held as one)
+    values = np.floor(np.arange(len(stamps)) / repeat) + 1.0
     want, got = np.full(n, np.nan), np.full(n, np.nan)
     hold_per_sample(k0, period_ns, stamps, values, want)
-    rate_table._hold(k0, period_ns, stamps, values, got)
+    hold(k0, period_ns, stamps, values, got)
     return want, got
 
 
-def assert_same(k0, period_ns, stamps, n):
-    want, got = both(k0, period_ns, stamps, n)
+def assert_same(k0, period_ns, stamps, n, repeat=1):
+    want, got = both(k0, period_ns, stamps, n, repeat)
     np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64))
 
 
@@ -71,20 +76,20 @@ def profiles(draw):
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(profiles())
-def test_segment_fill_equals_the_per_sample_hold(profile):
-    assert_same(*profile)
+@given(profiles(), st.integers(1, 7))
+def test_segment_fill_equals_the_per_sample_hold(profile, repeat):
+    assert_same(*profile, repeat=repeat)
 
 
 def test_boundaries_on_sample_instants_before_and_after_the_stamps():
     p = 1e9 / 120000.0                                   # 8333.33 ns: stamps round both ways
-    for k0 in (0, 1, 7, 123456789):
+    for k0, r in ((0, 1), (1, 1), (7, 2), (123456789, 1), (123456789, 3)):
         t = [int(np.rint((k0 + k) * p)) for k in range(40)]
-        assert_same(k0, p, [t[0], t[3], t[4], t[5], t[20]], 40)        # on sample instants
-        assert_same(k0, p, [t[2] + 1, t[9] - 1, t[9], t[9] + 1], 40)   # before the first stamp
-        assert_same(k0, p, [t[0] - 5000, t[1]], 40)                  # profile shorter: after last
-        assert_same(k0, p, [t[0] - 1] + list(range(t[0], t[39] + 5000, 977)), 40)  # dense
-        assert_same(k0, p, [t[0] - 1, t[39] + 10 ** 6], 40)          # profile longer: one segment
+        assert_same(k0, p, [t[0], t[3], t[4], t[5], t[20]], 40, r)        # on sample instants
+        assert_same(k0, p, [t[2] + 1, t[9] - 1, t[9], t[9] + 1], 40, r)   # before the first
+        assert_same(k0, p, [t[0] - 5000, t[1]], 40, r)                  # profile shorter
+        assert_same(k0, p, [t[0] - 1] + list(range(t[0], t[39] + 5000, 977)), 40, r)  # dense
+        assert_same(k0, p, [t[0] - 1, t[39] + 10 ** 6], 40, r)          # profile longer
 
 
 def test_one_held_value_is_one_fill_with_the_same_bits():
@@ -96,10 +101,10 @@ def test_one_held_value_is_one_fill_with_the_same_bits():
                    np.r_[np.full(len(stamps) - 1, 1.5), 2.5]):       # the last one differs
         want, got = np.full(380, np.nan), np.full(380, np.nan)
         hold_per_sample(3, p, stamps, values, want)
-        rate_table.hold_rates(3, p, stamps, values, got)
+        hold(3, p, stamps, values, got)
         np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64))
     mixed = np.full(380, np.nan)
-    rate_table.hold_rates(3, p, stamps, np.where(np.arange(len(stamps)) % 2, -0.0, 0.0), mixed)
+    hold(3, p, stamps, np.where(np.arange(len(stamps)) % 2, -0.0, 0.0), mixed)
     assert np.signbit(mixed).any() and not np.signbit(mixed).all()
 
 

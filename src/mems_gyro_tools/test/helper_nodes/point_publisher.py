@@ -143,6 +143,7 @@ def main() -> int:
     finally:
         with contextlib.suppress(Exception):     # a teardown after a SIGINT shutdown
             node.destroy_node()
+        with contextlib.suppress(Exception):     # whether or not the node went
             rclpy.try_shutdown()
 
 
