@@ -19,6 +19,7 @@ gyro_sensor``) on its own domain and plays the simulator from the probe.
 """
 
 import math
+import re
 import textwrap
 import time
 
@@ -173,6 +174,9 @@ def test_wall_clock_mode_reports_its_real_time_factor(graph, probe):
     assert rtf and 0.8 < float(np.median(rtf)) < 1.2
     assert any(lv == b'\x00' and msg == 'settled' for lv, msg, _ in st)
     assert all(v['mode'] == 'wall_clock' for _, _, v in st)
+    # paced at real time, the kernel thread mostly waits for the clock
+    busy = [float(v['kernel_thread_busy']) for _, _, v in st if v['kernel_thread_busy'] != 'nan']
+    assert busy and 0.0 < busy[-1] < 0.5
     stamps, w = drv.imu_pairs()
     assert len(stamps) == 400 and np.array_equal(np.diff(stamps), np.full(len(stamps) - 1,
                                                                           5 * MS))
@@ -187,6 +191,9 @@ def test_a_node_asked_to_run_faster_than_it_can_says_so_and_drops_nothing(graph,
     r = drv.wait_exit(node, 120)
     assert r.returncode == 0, node.output()
     assert 'cannot keep up: achieved real-time factor' in node.output()
+    # flat out, the kernel thread computes most of the time, and the done line says how much
+    done = re.search(r'kernel thread busy ([\d.]+) of its run', node.output())
+    assert done and 0.3 < float(done.group(1)) <= 1.0
     warned = [(msg, v) for lv, msg, v in drv.statuses() if 'cannot keep up' in msg]
     assert warned and all(float(v['lag_s']) > 1.0 for _, v in warned)
     rtf = [float(v['real_time_factor']) for _, v in warned if v['real_time_factor'] != 'nan']

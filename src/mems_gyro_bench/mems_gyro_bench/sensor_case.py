@@ -78,6 +78,8 @@ RTF_TARGET = {1: 10.0, 3: 3.0}
 NODE_OVER_BARE_TARGET = 0.8
 
 _LOOP_HZ = re.compile(r'(\d+) gyro\(s\) at ([\d.]+) Hz loop')
+#: the node's done line: the share of its run the kernel thread spent computing
+_BUSY = re.compile(r'kernel thread busy ([\d.]+) of its run')
 
 
 def key(axes: int, rate_hz: int, layout: str = ONE_CORE) -> str:
@@ -125,6 +127,9 @@ def _rows() -> Tuple[Tuple[str, str, str], ...]:
                      f'samples/s / bare LoopStream ({_name(axes)}), same round'),
                     ('9 gyro_sensor', f'{k}_rtf',
                      f'{what}, two cores: real-time factor [simulated s per wall s]'),
+                    ('9 gyro_sensor', f'{k}_kernel_busy',
+                     f'{what}, two cores: share of the run the kernel thread computed (the '
+                     "node's own measure, in one process)"),
                     ('9 gyro_sensor', f'{k}_cores',
                      f'{what}, two cores: CPU s of the node per wall s')]
         out += bare
@@ -177,6 +182,7 @@ def figures(tally: Dict, expect: int, cpu_s: float, loop_hz: float,
            'delivered': tally['count'] / expect if expect else float('nan'),
            'irregular': float(tally.get('irregular', 0)), 'loop_hz': loop_hz,
            'samples_per_s': rtf * loop_hz, 'wall_s': wall,
+           'kernel_busy': tally.get('kernel_busy', float('nan')),
            'cores': cpu_s / wall if wall > 0 else float('nan')}
     if bare[0]:
         out['/bare'] = rtf * loop_hz * bare[0] * 1e-9
@@ -211,8 +217,11 @@ def run_sensor(params: str, axes: int, rate_hz: int, duration_s: float,
                                    f'(node rc {node_rc}, consumer rc {result.returncode}):\n'
                                    + group.report())
             tally = json.loads(lines[-1])
-            m = _LOOP_HZ.search(node.log_text())
+            log = node.log_text()
+            m = _LOOP_HZ.search(log)
             loop_hz = float(m.group(2)) if m else float('nan')
+            busy = _BUSY.search(log)
+            tally['kernel_busy'] = float(busy.group(1)) if busy else float('nan')
             cpu_s = cpu_over(series, tally['first_wall'], tally['last_wall'])
         finally:
             group.stop_all()
@@ -309,7 +318,11 @@ def _two_core_finding(m: Dict[str, float], axes: int, rate: int) -> List[str]:
     return [f'gyro_sensor, {_name(axes)} at {rate} Hz, kernel thread on core {NODE_CPU} and ROS '
             f"on core {CONSUMER_CPU}: loop rate {bare:.2f} of the bare kernel's (target >= "
             f'{NODE_OVER_BARE_TARGET:g}; on one core {one:.2f}); the node kept '
-            f'{m.get(k + "_cores", float("nan")):.2f} cores busy.']
+            f'{m.get(k + "_cores", float("nan")):.2f} cores busy, and its kernel thread '
+            f'computed {m.get(k + "_kernel_busy", float("nan")):.0%} of the run (the rest it '
+            'waited for the hand-over to the publisher, or for the executor between ticks): '
+            "the ratio's remainder is the kernel's speed in the node's process against the "
+            "bench's."]
 
 
 def method(r) -> List[str]:

@@ -239,8 +239,12 @@ def test_consumer_tally_reads_cdr_stamps():
 
 def test_sensor_figures_of_one_run():
     tally = {'count': 2000, 'first_wall': 10.0, 'last_wall': 12.0, 'first_stamp_ns': 0,
-             'last_stamp_ns': 20 * 10**9, 'irregular': 0}
+             'last_stamp_ns': 20 * 10**9, 'irregular': 0, 'kernel_busy': 0.875}
     f = sensor_case.figures(tally, 2000, 1.0, 1e6, bare=(50.0, 40.0), chain_ns=25.0)
+    assert f['kernel_busy'] == 0.875
+    log = '[INFO] [gyro_sensor]: done: 2.0 s simulated, 400 imu/data_raw messages; kernel ' \
+        'thread busy 0.9012 of its run'
+    assert float(sensor_case._BUSY.search(log).group(1)) == 0.9012
     assert f['rtf'] == pytest.approx(10.0) and f['cpu_rtf'] == pytest.approx(20.0)
     assert f['delivered'] == 1.0 and f['samples_per_s'] == pytest.approx(1e7)
     assert f['/bare'] == pytest.approx(0.5)          # 1e7 samples/s against 2e7

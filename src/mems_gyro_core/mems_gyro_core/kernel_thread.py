@@ -39,6 +39,7 @@ from __future__ import annotations
 from concurrent.futures import Future, ThreadPoolExecutor
 import os
 import threading
+import time
 from typing import Callable, Iterator, List, Optional
 
 from .sensor_loop import ImuChunk, SensorLoop
@@ -65,6 +66,9 @@ class KernelThread:
                                         initializer=_pin_thread, initargs=(int(cpu),))
         self._running: Optional[Future] = None
         self._begun = threading.Event()
+        self.busy_ns = 0          # the worker's time inside chunks (kernel and its Python)
+        self._first_ns: Optional[int] = None
+        self._last_ns = 0
 
     def chunks(self, target_ns: int, max_samples: int,
                more: Callable[[], bool] = lambda: True) -> Iterator[List[ImuChunk]]:
@@ -96,10 +100,30 @@ class KernelThread:
         self._begun.wait()
 
     def _advance(self, target_ns: int, max_samples: int) -> List[ImuChunk]:
+        t0 = time.perf_counter_ns()
         try:
             return self.loop.advance(target_ns, max_samples, on_kernel=self._begun.set)
         finally:
             self._begun.set()
+            end = time.perf_counter_ns()
+            self.busy_ns += end - t0
+            if self._first_ns is None:
+                self._first_ns = t0
+            self._last_ns = end
+
+    @property
+    def busy_fraction(self) -> Optional[float]:
+        """
+        Share of the wall time from the first chunk's start to the last one's end spent in chunks.
+
+        The worker waits only for its caller (the hand-over, the executor
+        between ticks, a pace or clock to follow), so when the loop runs flat
+        out this is the share of the time the physics ran, measured inside
+        one process: what the ROS work around the kernel costs it, free of
+        the spread between processes' kernel speeds. None before a chunk ran.
+        """
+        span = self._last_ns - (self._first_ns or 0)
+        return None if self._first_ns is None or span <= 0 else self.busy_ns / span
 
     def wait(self) -> None:
         """Let a chunk in flight finish (a caller that stopped early must not race it)."""

@@ -87,9 +87,10 @@ SENSOR_SCHEMA: Tuple[ParamSpec, ...] = (
        1e-3, 1e6),
     _d('sensor.update_period_s', 0.01,
        'wall-clock mode: how often the node advances the loop to the present', 1e-4, 10.0, 's'),
-    _d('sensor.max_chunk_s', 0.05,
-       'most simulated time per kernel call (bounds the wait of callbacks and diagnostics)',
-       1e-5, 100.0, 's'),
+    _d('sensor.max_chunk_s', 0.2,
+       'most simulated time per kernel call: each call costs a hand-over between the kernel '
+       'thread and the publisher, so longer calls leave the kernel idle less; it bounds how long '
+       'a chunk keeps callbacks and diagnostics waiting', 1e-5, 100.0, 's'),
     _i('sensor.kernel_cpu', -1,
        "gyro_sensor: pin the thread that runs the compiled loop to this CPU core; the node's "
        'ROS work (publishing, callbacks, DDS) runs beside it on the cores of the process '

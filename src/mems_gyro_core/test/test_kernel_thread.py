@@ -16,6 +16,7 @@
 
 import os
 import threading
+import time
 
 from mems_gyro_core.kernel_thread import KernelThread
 from mems_gyro_core.sensor_loop import SensorLoop
@@ -140,3 +141,24 @@ def test_the_worker_runs_on_the_core_it_was_given():
 
 
 before_affinity = os.sched_getaffinity(0)
+
+
+def test_the_busy_fraction_is_the_share_of_the_run_spent_in_chunks():
+    class Loop(_FakeLoop):
+
+        def advance(self, target_ns, max_samples, on_kernel=None):
+            def kernel():            # the kernel starts, then takes its time
+                on_kernel()
+                time.sleep(0.02)
+            return super().advance(target_ns, max_samples, kernel)
+    worker = KernelThread(Loop(end=6))
+    assert worker.busy_fraction is None
+    for _ in worker.chunks(3, 1):
+        time.sleep(0.005)            # publishing overlaps the next chunk: no idle time
+    flat_out = worker.busy_fraction
+    time.sleep(0.12)                 # the executor between ticks: the worker waits
+    list(worker.chunks(6, 1))
+    worker.close()
+    assert 0.9 < flat_out <= 1.0
+    assert worker.busy_ns >= 6 * 20_000_000
+    assert 0.3 < worker.busy_fraction < 0.75     # 0.12 s idle in a run of about 0.24 s

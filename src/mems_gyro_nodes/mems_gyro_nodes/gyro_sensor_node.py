@@ -304,6 +304,7 @@ class GyroSensorNode(Node):
         name = self.get_fully_qualified_name()
         m = self.loop.motion
         rtf, cap = self.meter.real_time_factor, self.meter.capacity
+        busy = self.kernel.busy_fraction
         values = {
             'mode': 'sim_time' if self.sim_time else 'wall_clock',
             'source': self.cfg.sensor.source,
@@ -314,6 +315,7 @@ class GyroSensorNode(Node):
             if self.pacer is not None else 'clock',
             'lag_s': f'{self.lag_ns() * 1e-9:.6f}',
             'imu_messages': str(self.loop.imu_count),
+            'kernel_thread_busy': 'nan' if busy is None else f'{busy:.4f}',
             'settle_time_s': f'{self.loop.settle_s:.6g}',
         }
         if m is not None:
@@ -361,6 +363,9 @@ class GyroSensorNode(Node):
             pub.wait_for_all_acked(Duration(seconds=5.0))
         m = self.loop.motion
         extra = '' if m is None else f'; inputs accepted {m.accepted}, rejected {m.rejected}'
+        busy = self.kernel.busy_fraction
+        if busy is not None:
+            extra += f'; kernel thread busy {busy:.4f} of its run'
         self.get_logger().info(f'done: {self.loop.simulated_ns * 1e-9:.6f} s simulated, '
                                f'{self.loop.imu_count} imu/data_raw messages{extra}')
 
