@@ -80,6 +80,8 @@ class LoopNode(Node, ABC):
         self._gate_open = False
         self._peers = LoopPeers(self, self.cfg.wait_for_observers)
         self._outputs: List[object] = []
+        self._writes: Dict[object, object] = {}   # publisher -> its handle's publish_raw
+        self._held: List[object] = []            # publisher handles held until destroy_node
         self._created = time.monotonic()
         self._last_progress = self._created
         self._started = None
@@ -95,12 +97,25 @@ class LoopNode(Node, ABC):
     def loop_publisher(self, msg_type, topic: str, qos, peer: Union[None, str, Sequence[str]]):
         """Create a publisher that must reach ``peer`` (a name, or several) and the observers."""
         pub = self.create_publisher(msg_type, topic, qos)
-        # resolved once: the property costs ~1.5 us per call
-        self._topic_names[pub] = pub.topic_name
         if peer and self.link is not None and self.link.carries(topic):
             peer = None   # handed over in the process: the peer need not subscribe through DDS
         self._peers.add_publisher(pub, pub.topic_name, peer)
+        return self.register_output(pub)
+
+    def register_output(self, pub):
+        """
+        Make ``pub`` one the node writes with :meth:`send` and flushes at its end.
+
+        Its handle is held from here until :meth:`destroy_node`, so that a
+        write is the handle's bare ``publish_raw`` (see :meth:`send`).
+        """
+        # resolved once: the property costs ~1.5 us per call
+        self._topic_names[pub] = pub.topic_name
         self._outputs.append(pub)
+        handle = pub.handle
+        handle.__enter__()
+        self._held.append(handle)
+        self._writes[pub] = handle.publish_raw
         return pub
 
     def queued_subscription(self, msg_type, topic: str, qos, peer: Optional[str] = None) -> deque:
@@ -155,9 +170,16 @@ class LoopNode(Node, ABC):
         lags blocks for the RMW's blocking time and then fails without
         writing the sample; the lockstep can wait, so try again until
         ``loop_timeout_s`` passes, then stop the graph saying why.
+
+        The write is the publisher handle's ``publish_raw``, what
+        ``Publisher.publish`` calls for bytes, without entering and leaving
+        the handle's guard (two more calls into rclpy) each time: the node
+        holds the handles of its publishers from
+        :meth:`register_output` until :meth:`destroy_node`, so none is
+        destroyed while in use.
         """
         try:
-            pub.publish(data)
+            self._writes[pub](data)
         except Exception as first:  # rclpy raises RCLError('... cannot publish data')
             self._stop_if_shut_down()
             self._publish_under_back_pressure(pub, data, first)
@@ -369,6 +391,11 @@ class LoopNode(Node, ABC):
 
     def destroy_node(self) -> None:
         """Destroy the node, then free its liveness lock (a normal end leaves no lock file)."""
+        self._writes.clear()
+        for handle in self._held:      # the publishers may be destroyed now
+            with contextlib.suppress(Exception):
+                handle.__exit__(None, None, None)
+        self._held.clear()
         try:
             super().destroy_node()
         finally:

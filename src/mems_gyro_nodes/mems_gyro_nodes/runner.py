@@ -114,12 +114,28 @@ def spin_nodes(nodes: Sequence, executor, spin_timeout_s: float = 0.05) -> int:
                 if not n.done and n.failure is None:
                     n.process()
             starting = [n for n in starting if not n.started]
-        if any(n.failure for n in nodes):
+        status = _status(nodes)
+        if status is not None:
+            return status
+
+
+def _status(nodes: Sequence) -> Optional[int]:
+    """
+    Return EXIT_FAILED once a node failed, EXIT_OK (after flushing) once all are done, else None.
+
+    Asked after every executor event, once per loop message: a plain loop,
+    without the generator object that ``any`` and ``all`` of a generator
+    expression would create each time.
+    """
+    for n in nodes:
+        if n.failure:
             return EXIT_FAILED
-        if all(n.done for n in nodes):
-            for n in nodes:
-                n.flush()
-            return EXIT_OK
+    for n in nodes:
+        if not n.done:
+            return None
+    for n in nodes:
+        n.flush()
+    return EXIT_OK
 
 
 def pin_cpu(nodes: Sequence) -> None:

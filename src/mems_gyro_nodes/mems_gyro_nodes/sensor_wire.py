@@ -170,8 +170,8 @@ def imu_output(node) -> ImuOutput:
 
     The publisher is an output the node flushes at its end, but not one that
     holds the start for ``wait_for_observers``: a recorder of the loop's
-    topics need not subscribe to imu/data_raw too (LoopNode keeps such
-    outputs in ``_outputs``, as ``output_publisher`` does without observers).
+    topics need not subscribe to imu/data_raw too (``register_output``
+    alone: ``output_publisher`` also makes the observers wait for it).
     """
     from mems_gyro_core.imu_noise import angular_velocity_variances
     from sensor_msgs.msg import Imu
@@ -180,7 +180,5 @@ def imu_output(node) -> ImuOutput:
     cfg = node.cfg
     codec = ImuCodec(cfg.imu.frame_id, angular_velocity_variances(
         [node.design], cfg.imu.unmeasured_axis_variance))
-    pub = node.create_publisher(Imu, topics.IMU_DATA_RAW, OUTPUT_QOS)
-    node._topic_names[pub] = pub.topic_name
-    node._outputs.append(pub)
+    pub = node.register_output(node.create_publisher(Imu, topics.IMU_DATA_RAW, OUTPUT_QOS))
     return ImuOutput(node, node.design, codec, pub)
