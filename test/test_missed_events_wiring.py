@@ -50,14 +50,23 @@ class BlindOnce:
     def __getattr__(self, name):
         return getattr(self.inner, name)
 
-    def spin_once(self, timeout_sec=None):
+    def _blind(self, timeout_sec) -> bool:
+        """Sleep out the call's timeout instead of pumping, while blind; whether it did."""
         now = time.monotonic()
         if self.blind_from is None and self._index() >= BLIND_AT:
             self.blind_from, self.blind_until = now, now + BLIND_S
         if self.blind_until is not None and now < self.blind_until:
             time.sleep(min(timeout_sec or 0.0, self.blind_until - now))
-            return
-        self.inner.spin_once(timeout_sec=timeout_sec)
+            return True
+        return False
+
+    def spin_once(self, timeout_sec=None):
+        if not self._blind(timeout_sec):
+            self.inner.spin_once(timeout_sec=timeout_sec)
+
+    def spin_until_future_complete(self, future, timeout_sec=None):
+        if not self._blind(timeout_sec):
+            self.inner.spin_until_future_complete(future, timeout_sec=timeout_sec)
 
 
 def test_a_node_without_executor_events_goes_on_through_its_reader_check(graph, make_probe,

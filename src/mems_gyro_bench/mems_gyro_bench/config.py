@@ -100,10 +100,12 @@ TARGETS = {
     'scale_4_cpu/scale_1_cpu': ('<=', 1.15),
 }
 
-#: Ping-pong variant -> (arguments of both processes, in one process).
+#: Ping-pong variant -> (arguments of both processes, in one process). The tuned pairs spin
+#: their events back to back, as the four-process graph's nodes do once started; the in-process
+#: one an event at a time, as the composed runner does (it drains its link after each).
 PINGPONG_VARIANTS = {
-    'tuned': (['--executor', 'events', '--raw', '--cpu', '0'], False),
-    'tuned_objects': (['--executor', 'events', '--cpu', '0'], False),
+    'tuned': (['--executor', 'events', '--spin', 'batch', '--raw', '--cpu', '0'], False),
+    'tuned_objects': (['--executor', 'events', '--spin', 'batch', '--cpu', '0'], False),
     'default': (['--executor', 'single'], False),
     'inprocess': (['--executor', 'events', '--raw', '--cpu', '0'], True),
 }

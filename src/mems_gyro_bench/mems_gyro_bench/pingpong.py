@@ -28,6 +28,11 @@ Variants (so the bench can put the graph beside each):
 ``--executor events``  ``rclpy.experimental.EventsExecutor`` pumped with
                        ``spin_once(timeout_sec=...)`` (its ``spin()`` busy-loops)
 ``--executor single``  the default ``SingleThreadedExecutor``
+``--spin once``        one ``spin_once`` call per event (the default)
+``--spin batch``       events back to back inside the executor
+                       (``spin_until_future_complete`` on a future that only
+                       the timeout ends), as the graph's nodes spin once
+                       started (``mems_gyro_nodes.runner``)
 ``--raw``              publish CDR bytes and subscribe ``raw=True`` (what the
                        graph's nodes do); otherwise message objects
 ``--cpu N``            ``os.sched_setaffinity`` to core N (-1: not pinned)
@@ -198,6 +203,15 @@ def _pin(cpu: int) -> None:
         os.sched_setaffinity(0, {cpu})
 
 
+def pump(executor, mode: str, timeout_sec: float) -> None:
+    """Run the events of ``timeout_sec``: the first one only (``once``), or all (``batch``)."""
+    if mode == 'batch':
+        from rclpy.task import Future
+        executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
+    else:
+        executor.spin_once(timeout_sec=timeout_sec)
+
+
 def _start(executor, ping: Ping, timeout: float, spin: float, resend: float) -> None:
     """Wait for the peer to match, then send ping 0 until its first answer arrives."""
     end = time.monotonic() + timeout
@@ -218,17 +232,21 @@ def _start(executor, ping: Ping, timeout: float, spin: float, resend: float) -> 
 
 
 def _measure(executor, ping: Ping, warmup: int, duration: float, timeout: float, spin: float,
-             resend: float = 0.2) -> dict:
-    """Warm up, then count round trips for ``duration`` wall seconds; stop the pong."""
+             resend: float = 0.2, mode: str = 'once') -> dict:
+    """
+    Warm up, then count round trips for ``duration`` wall seconds; stop the pong.
+
+    ``mode``: how the executor is pumped once ping 0 was answered (:func:`pump`).
+    """
     _start(executor, ping, timeout, spin, resend)
     while ping.k < warmup:
-        executor.spin_once(timeout_sec=spin)
+        pump(executor, mode, spin)
         if time.monotonic() - ping.last > timeout:
             raise TimeoutError(f'no answer to ping {ping.k}')
     k0, t0, e0 = ping.k, time.perf_counter(), time.time()
     t_end = t0 + duration
     while time.perf_counter() < t_end:
-        executor.spin_once(timeout_sec=spin)
+        pump(executor, mode, min(spin, max(0.0, t_end - time.perf_counter())))
         if time.monotonic() - ping.last > timeout:
             raise TimeoutError(f'no answer to ping {ping.k}')
     k1, t1, e1 = ping.k, time.perf_counter(), time.time()
@@ -257,7 +275,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument('--warmup', type=int, default=500, help='round trips before the measurement')
     ap.add_argument('--timeout', type=float, default=30.0,
                     help='wall seconds without a peer or an answer')
-    ap.add_argument('--spin-timeout', type=float, default=0.05, help='spin_once(timeout_sec=...)')
+    ap.add_argument('--spin-timeout', type=float, default=0.05,
+                    help='timeout_sec of each spin call [s]')
+    ap.add_argument('--spin', choices=('once', 'batch'), default='once',
+                    help='once: a spin_once call per event; batch: events back to back')
     ap.add_argument('--resend', type=float, default=0.2,
                     help='seconds between re-sends of ping 0 until its first answer')
     ap.add_argument('--label', default='')
@@ -287,13 +308,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             ping = Ping(ping_node, args.raw)
             ex.add_node(ping_node)
             res = _measure(ex, ping, args.warmup, args.duration, args.timeout,
-                           args.spin_timeout, args.resend)
+                           args.spin_timeout, args.resend, args.spin)
             res.update({'executor': args.executor, 'raw': args.raw, 'cpu': args.cpu,
-                        'inprocess': args.inprocess, 'label': args.label})
+                        'inprocess': args.inprocess, 'spin': args.spin, 'label': args.label})
             print(json.dumps(res), flush=True)
         else:
             while not pong.done:
-                ex.spin_once(timeout_sec=args.spin_timeout)
+                pump(ex, args.spin if pong.answered else 'once', args.spin_timeout)
                 if not pong.answered and not pong.matched():
                     pong.last = time.monotonic()    # idle only once the ping is matched
                 if time.monotonic() - pong.last > args.timeout:

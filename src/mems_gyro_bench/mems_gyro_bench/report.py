@@ -197,6 +197,11 @@ def _method(r: Results) -> List[str]:
         'force_balance) on one core, its adaptive_addon and scenario on the other; gyro i of K '
         'uses core i % 2 for its pair. The tuned ping-pongs pin both processes to core 0, like '
         'the loop pair; the composed graph and the in-process ping-pong run on core 0.',
+        "- Pumping: once started, the four-process graph's nodes run their events back to back "
+        'inside the EventsExecutor (`spin_until_future_complete` until the next check or their '
+        'end), and so do the tuned ping-pongs (`--spin batch`) they are held against; the '
+        'composed graph and the in-process ping-pong run one event per `spin_once` call (the '
+        'composed runner drains its in-process link after each), the default ping-pong too.',
         f'- Sizes: ping-pongs measured for {s.pingpong_s} s after {s.pingpong_warmup} round '
         f'trips; graph {s.graph_duration_s} s simulated '
         f'({int(s.graph_duration_s * 1214_000):,} samples), composed {s.composed_duration_s} s, '

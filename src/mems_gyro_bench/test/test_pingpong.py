@@ -63,17 +63,34 @@ def _pair(probe, drop, lose=-1):
     return pong, pingpong.Ping(ping_node, raw=False)
 
 
-def test_ping_resends_ping_0_until_answered_and_ignores_duplicates(probe):
+@pytest.mark.parametrize('mode', ['once', 'batch'])
+def test_ping_resends_ping_0_until_answered_and_ignores_duplicates(probe, mode):
     pong, ping = _pair(probe, drop=3)
     res = pingpong._measure(probe.executor, ping, warmup=20, duration=0.3, timeout=10.0,
-                            spin=0.01, resend=0.05)
+                            spin=0.01, resend=0.05, mode=mode)
     assert pong.zeros >= 4, 'ping 0 was re-sent until one got through'
     assert res['round_trips'] > 0 and ping.k > 20
     assert pong.answered > ping.k, 'the duplicate answers to ping 0 arrived and were ignored'
 
 
-def test_a_lost_answer_after_the_first_is_an_error(probe):
+@pytest.mark.parametrize('mode', ['once', 'batch'])
+def test_a_lost_answer_after_the_first_is_an_error(probe, mode):
     _, ping = _pair(probe, drop=0, lose=5)
     with pytest.raises(TimeoutError, match='no answer to ping 5'):
         pingpong._measure(probe.executor, ping, warmup=20, duration=0.3, timeout=1.0,
-                          spin=0.01, resend=0.05)
+                          spin=0.01, resend=0.05, mode=mode)
+
+
+def test_batch_pumping_runs_every_event_of_its_timeout_in_one_call():
+    calls = []
+
+    class Executor:
+
+        def spin_once(self, timeout_sec=None):
+            calls.append(('once', timeout_sec))
+
+        def spin_until_future_complete(self, future, timeout_sec=None):
+            calls.append(('batch', timeout_sec, future.done()))
+    pingpong.pump(Executor(), 'batch', 0.05)
+    pingpong.pump(Executor(), 'once', 0.02)
+    assert calls == [('batch', 0.05, False), ('once', 0.02)]

@@ -92,6 +92,8 @@ class LoopNode(Node, ABC):
         self._topic_names: Dict[object, str] = {}
         self._readers: List[Tuple[object, object]] = []   # DDS loop subscriptions, callbacks
         self.unannounced = 0      # loop messages taken with no executor event (missed_events)
+        #: a future the runner's executor spins on, done when this node ends (runner.spin_nodes)
+        self.end_signal = None
 
     # -- set-up helpers ------------------------------------------------------
     def loop_publisher(self, msg_type, topic: str, qos, peer: Union[None, str, Sequence[str]]):
@@ -324,6 +326,7 @@ class LoopNode(Node, ABC):
             alive = getattr(self, '_alive', None)
             if alive is not None:
                 alive.release()
+            self._signal_end()
 
     def finish(self) -> None:
         if not self.done:
@@ -333,6 +336,13 @@ class LoopNode(Node, ABC):
             extra = f'; rejected {self.rejected}' if self.rejected else ''
             self.get_logger().info(f'done: {self.n_samples} samples in {wall:.2f} s wall '
                                    f'({rate:,.0f} samples/s){extra}')
+            self._signal_end()
+
+    def _signal_end(self) -> None:
+        """Let the runner's executor return: this node is done or failed."""
+        end = getattr(self, 'end_signal', None)
+        if end is not None and not end.done():
+            end.set_result(True)
 
     def check_watchdog(self) -> None:
         """

@@ -2,15 +2,18 @@
 Spin one or several loop nodes to the end of the run, and exit with a status.
 
 Used by every node executable and by the composed runner: an
-``EventsExecutor`` pumped with ``spin_once`` (its ``spin()`` busy-loops in
-this rclpy), each node's ``process`` after every event, the watchdog, and a
-clean shutdown.  Exit codes: 0 the run completed, 1 the graph failed,
+``EventsExecutor`` pumped with ``spin_once`` while a node still polls its
+start gate (its ``process`` after every event), then, in the node
+executables, with ``spin_until_future_complete`` and a timeout (the events
+back to back; ``spin()`` without a timeout busy-loops in this rclpy), the
+watchdog between, and a clean shutdown.  Exit codes: 0 the run completed, 1 the graph failed,
 2 the configuration was refused, 130 interrupted.
 """
 
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import os
 import sys
 import time
@@ -21,6 +24,7 @@ from mems_gyro_core.params import ConfigError
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
+from rclpy.task import Future
 
 from . import ros_params
 from .dds_profile import use_node_profile
@@ -37,6 +41,9 @@ def make_executor(context=None):
         return SingleThreadedExecutor(context=context)
 
 
+#: the longest the teardown after a run may take before the process dumps every thread's
+#: stack to stderr and exits 1 (executor shutdown 1 s, node and rclpy teardown) [s]
+TEARDOWN_LIMIT_S = 30.0
 #: wall time between two checks of the peers and the watchdogs [s]
 CHECK_PERIOD_S = 0.1
 #: how long a node keeps taking what already arrived before it calls a vanished peer lost [s],
@@ -78,8 +85,41 @@ def confirm_lost(nodes: Sequence, executor, link) -> None:
             n.peer_lost(lost)
 
 
+def _spin_until_end(executor, nodes: Sequence, timeout_s: float) -> None:
+    """
+    Run the executor's events for up to ``timeout_s``, returning early once a node ends.
+
+    Once every node has started, its callbacks drive it: nothing needs to
+    run between two events, so the events run back to back inside the
+    executor (``spin_until_future_complete``), not one ``spin_once`` call
+    from Python per loop message. A node that finishes or fails sets the
+    future (:meth:`LoopNode._signal_end`); a fresh one each call keeps the
+    executor from piling a done-callback onto one future ten times a second.
+
+    The nodes hold the future only while the executor spins on it: its
+    done-callback stops the executor's event loop, and a loop stopped
+    outside a spin stays stopped (no spin call restarts it), so that the
+    executor's shutdown would skip removing the nodes' entities. A node
+    that ends outside (in ``confirm_lost``'s drain, say) sets nothing.
+    """
+    end = Future()
+    for n in nodes:
+        n.end_signal = end
+    try:
+        executor.spin_until_future_complete(end, timeout_sec=timeout_s)
+    finally:
+        for n in nodes:
+            n.end_signal = None
+
+
 def spin_nodes(nodes: Sequence, executor, spin_timeout_s: float = 0.05) -> int:
-    """Pump until every node is done or one fails; returns an exit code."""
+    """
+    Pump until every node is done or one fails; returns an exit code.
+
+    One event at a time while a node still polls its start gate, or with an
+    in-process link (drained after each event); afterwards events run back
+    to back until the next check or a node's end (:func:`_spin_until_end`).
+    """
     for n in nodes:
         executor.add_node(n)
     next_check = time.monotonic() + CHECK_PERIOD_S
@@ -87,7 +127,10 @@ def spin_nodes(nodes: Sequence, executor, spin_timeout_s: float = 0.05) -> int:
     link = next((n.link for n in nodes if getattr(n, 'link', None) is not None), None)
     while True:
         try:
-            _pump(executor, link, spin_timeout_s)
+            if starting or link is not None:
+                _pump(executor, link, spin_timeout_s)
+            else:
+                _spin_until_end(executor, nodes, max(0.0, next_check - time.monotonic()))
             now = time.monotonic()
             if now >= next_check:
                 next_check = now + CHECK_PERIOD_S
@@ -208,6 +251,8 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
         try:
             code = spin_nodes(nodes, executor)
         finally:
+            # a teardown that hangs says where and ends, instead of holding its graph's run
+            faulthandler.dump_traceback_later(TEARDOWN_LIMIT_S, exit=True)
             for n in nodes:     # no executor callback may outlive the entities it serves
                 with contextlib.suppress(Exception):
                     executor.remove_node(n)
@@ -224,3 +269,4 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
                 n.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        faulthandler.cancel_dump_traceback_later()

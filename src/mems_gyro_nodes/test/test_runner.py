@@ -1,0 +1,135 @@
+# Copyright 2026 The mems_gyro Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""spin_nodes: one event at a time while a node polls its start, then back to back to its end."""
+
+from mems_gyro_nodes import runner
+
+
+class FakeNode:
+    """A loop node as spin_nodes sees it: it starts after two polls and ends at sample 5."""
+
+    def __init__(self, fail_at=None):
+        self.done, self.failure, self.started, self.k = False, None, False, 0
+        self.end_signal = None
+        self.polls = self.flushed = 0
+        self._fail_at = fail_at
+        self.link = None
+
+    def process(self):
+        self.polls += 1
+        self.started = self.polls >= 2
+
+    def sample_index(self):
+        return self.k
+
+    def step(self):            # one loop message's callback
+        self.k += 1
+        if self.k == self._fail_at:
+            self.failure = 'a loop message was lost'
+        elif self.k >= 5:
+            self.done = True
+        else:
+            return
+        if self.end_signal is not None and not self.end_signal.done():   # LoopNode._signal_end
+            self.end_signal.set_result(True)
+
+    def lost_peers(self):
+        return []
+
+    def check_watchdog(self):
+        pass
+
+    def flush(self):
+        self.flushed += 1
+
+
+class FakeExecutor:
+    """Record how spin_nodes pumps; each pump after the start delivers messages until the end."""
+
+    def __init__(self, nodes):
+        self.nodes, self.calls = nodes, []
+
+    def add_node(self, node):
+        pass
+
+    def spin_once(self, timeout_sec=None):
+        self.calls.append('once')
+
+    def spin_until_future_complete(self, future, timeout_sec=None):
+        self.calls.append('until_end')
+        assert all(n.end_signal is future for n in self.nodes)
+        while not future.done():
+            for n in self.nodes:
+                n.step()
+
+
+def test_events_run_back_to_back_once_every_node_started_and_the_end_returns_at_once():
+    node = FakeNode()
+    executor = FakeExecutor([node])
+    assert runner.spin_nodes([node], executor) == runner.EXIT_OK
+    assert executor.calls == ['once', 'once', 'until_end']
+    assert node.k == 5 and node.flushed == 1
+
+
+def test_a_failure_inside_the_back_to_back_events_ends_the_spin_with_exit_1():
+    node = FakeNode(fail_at=3)
+    executor = FakeExecutor([node])
+    assert runner.spin_nodes([node], executor) == runner.EXIT_FAILED
+    assert executor.calls[-1] == 'until_end' and node.k == 3 and node.flushed == 0
+
+
+def test_the_nodes_hold_the_end_signal_only_while_the_executor_spins_on_it():
+    node = FakeNode()
+    executor = FakeExecutor([node])
+    assert runner.spin_nodes([node], executor) == runner.EXIT_OK
+    assert node.end_signal is None     # a node ending later (a drain) stops no executor loop
+
+
+def test_with_an_in_process_link_every_event_is_pumped_on_its_own():
+    class Link:
+        pending = False
+        drains = 0
+
+        def drain(self):      # the in-process hand-over after each event
+            self.drains += 1
+            if node.started:
+                node.step()
+    node = FakeNode()
+    node.link = Link()
+    executor = FakeExecutor([node])
+    assert runner.spin_nodes([node], executor) == runner.EXIT_OK
+    assert set(executor.calls) == {'once'} and node.link.drains == len(executor.calls)
+    assert node.k == 5 and node.end_signal is None
+
+
+def test_run_arms_a_teardown_limit_and_cancels_it_once_torn_down(monkeypatch):
+    calls = []
+
+    class Executor:
+
+        def remove_node(self, node):
+            pass
+
+        def shutdown(self, timeout_sec=None):
+            calls.append('shutdown')
+    monkeypatch.setattr(runner, 'make_executor', Executor)
+    monkeypatch.setattr(runner, 'spin_nodes', lambda nodes, executor: runner.EXIT_OK)
+    monkeypatch.setattr(runner.faulthandler, 'dump_traceback_later',
+                        lambda timeout, exit: calls.append(('armed', timeout, exit)))
+    monkeypatch.setattr(runner.faulthandler, 'cancel_dump_traceback_later',
+                        lambda: calls.append('cancelled'))
+    monkeypatch.setenv('ROS_DOMAIN_ID', '97')
+    assert runner.run(lambda: [], ['node']) == runner.EXIT_OK
+    assert calls == [('armed', runner.TEARDOWN_LIMIT_S, True), 'shutdown', 'cancelled']
