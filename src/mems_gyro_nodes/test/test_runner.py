@@ -49,7 +49,7 @@ class FakeNode:
         return []
 
     def check_watchdog(self):
-        pass
+        self.watchdog_checks = getattr(self, 'watchdog_checks', 0) + 1
 
     def flush(self):
         self.flushed += 1
@@ -62,7 +62,7 @@ class FakeExecutor:
         self.nodes, self.calls = nodes, []
 
     def add_node(self, node):
-        pass
+        self.calls.append('add_node')
 
     def spin_once(self, timeout_sec=None):
         self.calls.append('once')
@@ -79,7 +79,7 @@ def test_events_run_back_to_back_once_every_node_started_and_the_end_returns_at_
     node = FakeNode()
     executor = FakeExecutor([node])
     assert runner.spin_nodes([node], executor) == runner.EXIT_OK
-    assert executor.calls == ['once', 'once', 'until_end']
+    assert executor.calls == ['add_node', 'once', 'once', 'until_end']
     assert node.k == 5 and node.flushed == 1
 
 
@@ -110,7 +110,8 @@ def test_with_an_in_process_link_every_event_is_pumped_on_its_own():
     node.link = Link()
     executor = FakeExecutor([node])
     assert runner.spin_nodes([node], executor) == runner.EXIT_OK
-    assert set(executor.calls) == {'once'} and node.link.drains == len(executor.calls)
+    pumps = executor.calls[1:]
+    assert set(pumps) == {'once'} and node.link.drains == len(pumps)
     assert node.k == 5 and node.end_signal is None
 
 
@@ -120,7 +121,7 @@ def test_run_arms_a_teardown_limit_and_cancels_it_once_torn_down(monkeypatch):
     class Executor:
 
         def remove_node(self, node):
-            pass
+            calls.append('remove_node')
 
         def shutdown(self, timeout_sec=None):
             calls.append('shutdown')
