@@ -3,11 +3,12 @@ Spin one or several loop nodes to the end of the run, and exit with a status.
 
 Used by every node executable and by the composed runner: an
 ``EventsExecutor`` pumped with ``spin_once`` while a node still polls its
-start gate (its ``process`` after every event), then, in the node
-executables, with ``spin_until_future_complete`` and a timeout (the events
-back to back; ``spin()`` without a timeout busy-loops in this rclpy), the
-watchdog between, and a clean shutdown.  Exit codes: 0 the run completed, 1 the graph failed,
-2 the configuration was refused, 130 interrupted.
+start gate (its ``process`` after every event) or an in-process link needs
+draining after each event, else with ``spin_until_future_complete`` and a
+timeout (the events back to back; ``spin()`` without a timeout busy-loops
+in this rclpy); the watchdog between, and a clean shutdown.  Exit codes:
+0 the run completed, 1 the graph failed, 2 the configuration was refused,
+130 interrupted.
 """
 
 from __future__ import annotations
@@ -98,9 +99,10 @@ def _spin_until_end(executor, nodes: Sequence, timeout_s: float) -> None:
 
     The nodes hold the future only while the executor spins on it: its
     done-callback stops the executor's event loop, and a loop stopped
-    outside a spin stays stopped (no spin call restarts it), so that the
-    executor's shutdown would skip removing the nodes' entities. A node
-    that ends outside (in ``confirm_lost``'s drain, say) sets nothing.
+    outside a spin stays stopped until the next spin call; had the run
+    ended first, the executor's shutdown would find it stopped and skip
+    removing the nodes' entities. A node that ends outside a spin (in
+    ``confirm_lost``'s drain, say) sets nothing.
     """
     end = Future()
     for n in nodes:
@@ -166,9 +168,9 @@ def _status(nodes: Sequence) -> Optional[int]:
     """
     Return EXIT_FAILED once a node failed, EXIT_OK (after flushing) once all are done, else None.
 
-    Asked after every executor event, once per loop message: a plain loop,
-    without the generator object that ``any`` and ``all`` of a generator
-    expression would create each time.
+    Asked after every spin call (with an in-process link, after every
+    event): a plain loop, without the generator object that ``any`` and
+    ``all`` of a generator expression would create each time.
     """
     for n in nodes:
         if n.failure:
