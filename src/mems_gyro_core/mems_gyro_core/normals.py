@@ -118,9 +118,10 @@ def standard_normal(s_hi, s_lo, i_hi, i_lo):
         r = r >> np.uint64(8)
         sign = r & np.uint64(1)
         rabs = (r >> np.uint64(1)) & np.uint64(0x000fffffffffffff)
-        x = np.float64(rabs) * _WI[idx]
-        if sign == np.uint64(1):
-            x = -x
+        # the sign as a factor of +-1 (exact: the same bits as ``-x``), not a branch: a
+        # coin-flip branch mispredicts every other draw, and each miss also throws away the
+        # loop's own work in flight beside the draw
+        x = np.float64(rabs) * _WI[idx] * (1.0 - 2.0 * np.float64(sign))
         if rabs < _KI[idx]:
             return s_hi, s_lo, x
         if idx == np.uint64(0):
