@@ -7,7 +7,7 @@
 #                   session per directory (PYTEST_ARGS='-k harness -x' passes
 #                   arguments through; TEST_DIRS=test picks directories)
 #   make demo | bench | reproduce PARAMS=config/r1_paper.yaml OUT=out/reproduce/summary.json
-#   make bench BASELINE=e4ea0d6 (the default; BASELINE= leaves it out) BENCH_ARGS=--quick
+#   make bench [BASELINE=e4ea0d6] BENCH_ARGS=--quick;  make bench-full (memory, and BASELINE=e4ea0d6)
 #   make characterize PARAMS=config/r1_paper.yaml OUT=out/characterize [LOT=100 SPREAD=config/spread_r1.yaml] [DPI=80]
 #   make lint       hadolint docker/Dockerfile, shellcheck the scripts, compileall
 #   make clean      removes build/ install/ log/;  make distclean also .venv
@@ -123,14 +123,15 @@ beyond: build
 	@mkdir -p $(dir $(BEYOND_OUT))
 	$(WS) python -m mems_gyro_core.beyond_paper --params $(PARAMS) --out $(BEYOND_OUT)
 
-# The benchmark (BENCHMARKS.md); BASELINE=REV also measures revision REV beside this code
-# (issue 12's before/after: built once into out/baseline/); BASELINE= leaves it out.
-BASELINE ?= e4ea0d6
+# The benchmark (BENCHMARKS.md), its headline cases; BASELINE=REV also measures revision REV
+# beside this code (issue 12's before/after: built once into out/baseline/, about 6 minutes more).
 BENCH_ARGS ?=
 bench: build
 	$(WS) python -m mems_gyro_bench $(if $(BASELINE),--baseline $(BASELINE),) $(BENCH_ARGS)
 
-# make bench and the long cases (memory: a 1,000,000-sample recorded run, about 4 minutes)
+# make bench and the long cases: memory (a 1,000,000-sample recorded run, about 4 minutes) and
+# the before/after against BASELINE (e4ea0d6 unless given; BASELINE= leaves it out)
+bench-full: BASELINE ?= e4ea0d6
 bench-full: build
 	$(WS) python -m mems_gyro_bench --full $(if $(BASELINE),--baseline $(BASELINE),) $(BENCH_ARGS)
 

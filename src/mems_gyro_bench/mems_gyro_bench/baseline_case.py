@@ -332,7 +332,8 @@ def method(r) -> List[str]:
     built = (f'built in this run in {b["build_s"]:.0f} s' if b.get('build_s')
              else "reused from an earlier run's build")
     return [
-        f'- Before/after (case 8): `--baseline {b["rev"]}` (`make bench BASELINE={b["rev"]}`): '
+        f'- Before/after (case 8): `--baseline {b["rev"]}` (`make bench BASELINE={b["rev"]}`, '
+        'or `make bench-full`): '
         f'commit {b["label"]} exported with `git archive` into `{b["root"]}/tree` and built with '
         f'the colcon of this venv into `{b["root"]}/build` and `install` ({built}); its processes '
         "run with this workspace's install replaced by that one on the same venv. Each round, in "

@@ -27,7 +27,8 @@ import time
 from typing import Dict, List, Sequence
 
 from . import baseline_case, kernel_case, sensor_case
-from .config import ALL_CASES, display_path, FULL_ONLY_CASES, PINGPONG_VARIANTS
+from .config import (ALL_CASES, display_path, FULL_ONLY_CASES, OPTIONAL_CASES,
+                     PINGPONG_VARIANTS)
 from .pingpong_case import pingpong_commands
 from .results import Results, stamp
 from .stats import fmt, spread
@@ -173,12 +174,13 @@ def _make_target(argv: Sequence[str]) -> str:
 def _method(r: Results) -> List[str]:
     s = r.sizes
     left = [c for c in ALL_CASES if c not in r.cases]
+    # what make bench-full adds to make bench: the long cases and the before/after
+    full = [c for c in left if c in FULL_ONLY_CASES + OPTIONAL_CASES]
     return [
         '## Method', '',
         f'Cases run: {", ".join(r.cases)}'
         + (f'; left out of this run: {", ".join(left)} (their figures are absent'
-           + ('; `make bench-full` runs ' + ', '.join(c for c in left if c in FULL_ONLY_CASES)
-              if any(c in FULL_ONLY_CASES for c in left) else '') + ').'
+           + ('; `make bench-full` runs ' + ', '.join(full) if full else '') + ').'
            if left else '.'), '',
         f'{s.repeats} rounds; each round runs every case once, in this order, so each ratio '
         'divides two figures measured minutes apart at most, in the same round; the table gives '

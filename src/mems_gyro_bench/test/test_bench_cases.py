@@ -344,6 +344,16 @@ def test_rows_are_left_out_when_not_measured():
     assert not {'8 before/after', '9 gyro_sensor'} & {row[0] for row in rows}
 
 
+def test_the_method_names_what_make_bench_full_adds():
+    headline = [c for c in config.ALL_CASES
+                if c not in config.FULL_ONLY_CASES + config.OPTIONAL_CASES]
+    text = '\n'.join(report._method(_results([{}], cases=headline)))
+    assert 'left out of this run: baseline, memory' in text
+    assert '`make bench-full` runs baseline, memory)' in text
+    text = '\n'.join(report._method(_results([{}], cases=config.ALL_CASES)))
+    assert 'left out' not in text
+
+
 def test_the_report_names_the_make_target_that_wrote_it():
     assert report._make_target(['--baseline', 'e4ea0d6']) == '`make bench`'
     assert report._make_target(['--full', '--baseline', 'e4ea0d6']) == '`make bench-full`'
