@@ -518,6 +518,12 @@ def advance_lanes(lanes_t, nc_t, nl_t, nb_t, nd_t, k0, nk, m0, m1, n_phase, bloc
     # two of its elements, so no check stands between the lane loop and vectorisation
     # (idle lanes stay zero)
     b = np.zeros((ot + N_TAB, W))
+    # numba's np.zeros is a call whose result LLVM cannot see into, so the row stride of b
+    # (its shape[1]) was unknown: the lane loop needed runtime alias checks between every two
+    # rows and was left scalar ("runtime pointer checks needed", "too many memory checks"). On
+    # the path past this test the stride is W, a constant, and the lane loop vectorises
+    if b.shape[1] != W:
+        raise ValueError('advance_lanes: lane buffer width')
     g = np.zeros((4, W), dtype=np.uint64)
     gd = np.zeros((4, W), dtype=np.uint64)
     for m in range(L):
