@@ -68,10 +68,10 @@ def test_a_new_module_changes_the_hash(tmp_path):
 
 
 def test_the_build_keeps_the_stamp_of_the_sources_it_installed():
+    import mems_gyro_core    # the installed copy (the sources may have moved on since)
     stamp = REPO / 'build' / '.core-sources.sha256'
     assert stamp.is_file(), 'make build did not run scripts/drop_stale_kernels'
-    assert stamp.read_text().strip() == drop.sources_hash(
-        REPO / 'src' / 'mems_gyro_core' / 'mems_gyro_core')
+    assert stamp.read_text().strip() == drop.sources_hash(Path(mems_gyro_core.__file__).parent)
 
 
 def test_a_missing_sources_directory_is_an_error(tmp_path):

@@ -246,10 +246,31 @@ def _rows16(b, r, m):  # pragma: no cover - compiled
             b[r + 12, m], b[r + 13, m], b[r + 14, m], b[r + 15, m])
 
 
+#: lane widths from which the lane loop reads the drive phase's tables in place; narrower
+#: calls but one lane copy them into the lane buffer each sample (_tab)
+TABLES_IN_PLACE_FROM = 16
+
+
+@jit_inline
+def _tables_copied(W):
+    """
+    Whether a call of W lanes copies drive phase p's tables into ``b`` each sample.
+
+    One lane, and W >= 16, read ``t[p]`` in place.  In between (the triad's
+    W = 4) the lane loop is too short for the loop vectoriser's run-time
+    alias checks, so it vectorises only on ``b`` alone, a load of ``t`` being
+    a possible alias of a store to ``b``: there the copy pays (the triad took
+    longer in place).  From 16 lanes the vectoriser checks ``t`` against
+    ``b`` at the loop's entry, and the copy, ten rows of W per sample, costs
+    more than it gives (the ensemble took longer with it).
+    """
+    return 1 < W < TABLES_IN_PLACE_FROM
+
+
 @jit_inline
 def _tab(W, b, ot, t, p, r, m):  # pragma: no cover - compiled
-    """Row r of drive phase p's tables for lane m: in place for one lane, else b's copy."""
-    return t[p, r, m] if W == 1 else b[ot + r, m]
+    """Row r of drive phase p's tables for lane m: in place, or b's copy (_tables_copied)."""
+    return b[ot + r, m] if _tables_copied(W) else t[p, r, m]
 
 
 @jit_inline
@@ -538,6 +559,8 @@ def advance_lanes(lanes_t, nc_t, nl_t, nb_t, nd_t, k0, nk, m0, m1, n_phase, bloc
                 gd[r, m] = rng_d[r, q]
     # this call's tables, lanes contiguous by phase
     t = np.zeros((n_phase, N_TAB, W))
+    if t.shape[1] != N_TAB or t.shape[2] != W:    # constant strides, as b's above
+        raise ValueError('advance_lanes: drive phase table width')
     for m in range(L):
         for r in range(N_TAB):
             for ph in range(n_phase):
@@ -615,7 +638,7 @@ def advance_lanes(lanes_t, nc_t, nl_t, nb_t, nd_t, k0, nk, m0, m1, n_phase, bloc
         if nd:
             _sample_driven(W, nc_t, nl_t, nb_t, nd_t, noise_on, b)
         else:
-            if W > 1:     # one lane reads the tables in place (_tab)
+            if _tables_copied(W):     # else the lane loop reads them in place (_tab)
                 for r in range(N_TAB):
                     for m in range(W):
                         b[ot + r, m] = t[p, r, m]
