@@ -534,15 +534,14 @@ def advance_lanes(lanes_t, nc_t, nl_t, nb_t, nd_t, k0, nk, m0, m1, n_phase, bloc
     nco = 0
     sd = o + drive_state_row0(nc, nl, nb)
     cdr = drive_coefficient_row0(nc, nl, nb)
-    # the lanes' coefficients, state, inputs and this drive phase's tables in one buffer of
-    # the kernel's own, at compile-time offsets: the compiler sees every distance between
-    # two of its elements, so no check stands between the lane loop and vectorisation
-    # (idle lanes stay zero)
+    # the lanes' coefficients, state, inputs and (_tables_copied) this drive phase's tables in
+    # one buffer of the kernel's own, at compile-time offsets (idle lanes stay zero). numba's
+    # np.zeros is a call whose result LLVM cannot see into, so without the test below the row
+    # stride (shape[1]) is unknown, every two rows might overlap, and the lane loop is left
+    # scalar ("runtime pointer checks needed", "too many memory checks"); past the test the
+    # stride is W, a constant, the compiler sees every distance between two elements of b,
+    # and the lane loop vectorises
     b = np.zeros((ot + N_TAB, W))
-    # numba's np.zeros is a call whose result LLVM cannot see into, so the row stride of b
-    # (its shape[1]) was unknown: the lane loop needed runtime alias checks between every two
-    # rows and was left scalar ("runtime pointer checks needed", "too many memory checks"). On
-    # the path past this test the stride is W, a constant, and the lane loop vectorises
     if b.shape[1] != W:
         raise ValueError('advance_lanes: lane buffer width')
     g = np.zeros((4, W), dtype=np.uint64)
