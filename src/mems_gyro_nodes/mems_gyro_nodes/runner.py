@@ -229,6 +229,9 @@ def pin_process(cpus) -> None:
 
 def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None) -> int:
     """Create the nodes (``build`` returns them), spin them, shut down; returns the exit code."""
+    # a fatal signal (a segfault in rcl or DDS) prints the Python stacks instead of nothing
+    if not faulthandler.is_enabled():
+        faulthandler.enable()
     try:
         use_node_profile()
     except ValueError as exc:    # MEMS_GYRO_DDS_TRANSPORT misspelt

@@ -14,6 +14,11 @@
 
 """spin_nodes: one event at a time while a node polls its start, then back to back to its end."""
 
+import os
+import signal
+import subprocess
+import sys
+
 from mems_gyro_nodes import runner
 
 
@@ -134,3 +139,19 @@ def test_run_arms_a_teardown_limit_and_cancels_it_once_torn_down(monkeypatch):
     monkeypatch.setenv('ROS_DOMAIN_ID', '97')
     assert runner.run(lambda: [], ['node']) == runner.EXIT_OK
     assert calls == [('armed', runner.TEARDOWN_LIMIT_S, True), 'shutdown', 'cancelled']
+
+
+def test_a_node_run_by_hand_that_segfaults_names_its_python_stack():
+    """``ros2 run`` sets no PYTHONFAULTHANDLER: run() turns the fault handler on itself."""
+    code = ('import ctypes, sys\n'
+            'from mems_gyro_nodes import runner\n'
+            'def build_that_crashes():\n'
+            '    ctypes.string_at(0)\n'
+            'sys.exit(runner.run(build_that_crashes, ["node"]))\n')
+    # the crash comes before any node, so no DDS participant: no domain of its own is needed
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONFAULTHANDLER'}
+    res = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
+                         timeout=120, cwd=os.getcwd())
+    assert res.returncode == -signal.SIGSEGV, res.stderr
+    assert 'Fatal Python error: Segmentation fault' in res.stderr
+    assert 'build_that_crashes' in res.stderr and 'runner.py' in res.stderr

@@ -113,7 +113,10 @@ def ros_env(domain_id: int, base: Optional[Mapping[str, str]] = None, **extra: s
     """
     Environment of a domain's processes: the ID, localhost-only discovery, Fast DDS.
 
-    Built on ``base`` (default os.environ, which carries AMENT_PREFIX_PATH,
+    ``PYTHONFAULTHANDLER`` makes a process that dies of a fatal signal
+    (SIGSEGV in a DDS thread, say) print every thread's Python stack to its
+    stderr, from the first import on; without it such a death leaves an
+    empty stderr and an exit code of -11 (RELIABILITY.md, row 83).  Built on ``base`` (default os.environ, which carries AMENT_PREFIX_PATH,
     PYTHONPATH and LD_LIBRARY_PATH of the sourced workspace), less the
     variables that would widen discovery or pin the process (``DROPPED_KEYS``);
     ``extra`` comes last.
@@ -122,6 +125,7 @@ def ros_env(domain_id: int, base: Optional[Mapping[str, str]] = None, **extra: s
     for key in DROPPED_KEYS:
         env.pop(key, None)
     env.update({'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-                'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp', 'PYTHONUNBUFFERED': '1'})
+                'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp', 'PYTHONUNBUFFERED': '1',
+                'PYTHONFAULTHANDLER': '1'})
     env.update(extra)
     return env

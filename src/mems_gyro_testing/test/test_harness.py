@@ -111,6 +111,19 @@ def test_wait_returns_exit_code_and_output(graph):
     assert result.stdout == 'out\n' and result.stderr == 'err\n'
 
 
+def test_a_process_that_dies_of_a_segfault_leaves_its_python_stack(graph):
+    """Row 83 of RELIABILITY.md: a node's SIGSEGV left an empty stderr and no clue."""
+    proc = graph.start_process(harness.python_command(
+        'import ctypes\n'
+        'def crash_in_here():\n'
+        '    ctypes.string_at(0)\n'
+        'crash_in_here()\n'), name='segv')
+    result = proc.wait(timeout=30)
+    assert result.returncode == -signal.SIGSEGV
+    assert 'Fatal Python error: Segmentation fault' in result.stderr
+    assert 'crash_in_here' in result.stderr
+
+
 def test_param_arg_writes_doubles_rcl_reads_as_doubles():
     """YAML 1.1 (rcl) reads 2e-05 as a string: every double keeps a point in its mantissa."""
     from mems_gyro_testing.launcher import param_arg
