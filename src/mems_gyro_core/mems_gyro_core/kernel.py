@@ -246,9 +246,9 @@ def _rows16(b, r, m):  # pragma: no cover - compiled
             b[r + 12, m], b[r + 13, m], b[r + 14, m], b[r + 15, m])
 
 
-#: lane widths from which the lane loop reads the drive phase's tables in place; narrower
-#: calls but one lane copy them into the lane buffer each sample (_tab)
-TABLES_IN_PLACE_FROM = 16
+#: the lane width whose calls copy drive phase p's tables into the lane buffer each sample
+#: (the triad's); one lane, and 16 or more, read them in place (_tab)
+TABLES_COPIED_AT = 4
 
 
 @jit_inline
@@ -256,15 +256,31 @@ def _tables_copied(W):
     """
     Whether a call of W lanes copies drive phase p's tables into ``b`` each sample.
 
-    One lane, and W >= 16, read ``t[p]`` in place.  In between (the triad's
-    W = 4) the lane loop is too short for the loop vectoriser's run-time
-    alias checks, so it vectorises only on ``b`` alone, a load of ``t`` being
-    a possible alias of a store to ``b``: there the copy pays (the triad took
-    longer in place).  From 16 lanes the vectoriser checks ``t`` against
-    ``b`` at the loop's entry, and the copy, ten rows of W per sample, costs
+    One lane, and W >= 16, read ``t[p]`` in place.  The triad's W = 4 lane
+    loop is too short for the loop vectoriser's run-time alias checks, so it
+    vectorises only on ``b`` alone, a load of ``t`` being a possible alias of
+    a store to ``b``: there the copy (:func:`_copy_tables`) pays, the triad
+    took longer in place.  From 16 lanes the vectoriser checks ``t`` against
+    ``b`` at the loop's entry, and a copy of ten rows of W per sample costs
     more than it gives (the ensemble took longer with it).
     """
-    return 1 < W < TABLES_IN_PLACE_FROM
+    return W == TABLES_COPIED_AT
+
+
+@jit_inline
+def _copy_tables(b, ot, t, p):  # pragma: no cover - compiled
+    """
+    Drive phase p's ten table rows of four lanes into ``b`` from row ``ot``.
+
+    Each row's four loads come before its four stores, so that they are one
+    vector load and one vector store.  A loop of a load and a store per lane
+    stays scalar: the compiler may not move the next load above a store to
+    ``b`` that might alias it, and that copy cost the triad 11 ns a sample
+    (50 against 39 without noise).
+    """
+    for r in range(N_TAB):
+        v0, v1, v2, v3 = t[p, r, 0], t[p, r, 1], t[p, r, 2], t[p, r, 3]
+        b[ot + r, 0], b[ot + r, 1], b[ot + r, 2], b[ot + r, 3] = v0, v1, v2, v3
 
 
 @jit_inline
@@ -638,9 +654,7 @@ def advance_lanes(lanes_t, nc_t, nl_t, nb_t, nd_t, k0, nk, m0, m1, n_phase, bloc
             _sample_driven(W, nc_t, nl_t, nb_t, nd_t, noise_on, b)
         else:
             if _tables_copied(W):     # else the lane loop reads them in place (_tab)
-                for r in range(N_TAB):
-                    for m in range(W):
-                        b[ot + r, m] = t[p, r, m]
+                _copy_tables(b, ot, t, p)
             _sample(W, nc_t, nl_t, nb_t, adc_t, lim_t, k, drift, period_s, noise_on, b, t, p,
                     nt_t, 1.0 if nt and k % t_window >= t_settle else 0.0)
         # -- output intervals closing at this sample (OutputDecimator.push)
