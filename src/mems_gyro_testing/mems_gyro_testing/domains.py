@@ -116,7 +116,9 @@ def ros_env(domain_id: int, base: Optional[Mapping[str, str]] = None, **extra: s
     ``PYTHONFAULTHANDLER`` makes a process that dies of a fatal signal
     (SIGSEGV in a DDS thread, say) print every thread's Python stack to its
     stderr, from the first import on; without it such a death leaves an
-    empty stderr and an exit code of -11 (RELIABILITY.md, row 83).  Built on ``base`` (default os.environ, which carries AMENT_PREFIX_PATH,
+    empty stderr and an exit code of -11 (RELIABILITY.md, row 83).
+
+    Built on ``base`` (default os.environ, which carries AMENT_PREFIX_PATH,
     PYTHONPATH and LD_LIBRARY_PATH of the sourced workspace), less the
     variables that would widen discovery or pin the process (``DROPPED_KEYS``);
     ``extra`` comes last.
