@@ -74,7 +74,6 @@ $(BUILD_STAMP): $(VENV_STAMP) $(BUILD_INPUTS)
 	  echo "error: colcon build failed" >&2; exit 1; \
 	fi
 	@$(MAKE) --no-print-directory check-ament
-	@$(VPY) scripts/drop_stale_kernels
 	@touch $@
 
 # catkin_pkg rejects a package.xml whose maintainer e-mail it deems invalid, and
@@ -150,7 +149,7 @@ lint: venv
 	else echo "skipping shell lint: shellcheck not available"; fi
 	@echo "==> compileall src test scripts/run_tests"
 	@PYTHONPYCACHEPREFIX=build/pycache $(VPY) -m compileall -q src test
-	@PYTHONPYCACHEPREFIX=build/pycache $(VPY) -m py_compile scripts/run_tests scripts/drop_stale_kernels
+	@PYTHONPYCACHEPREFIX=build/pycache $(VPY) -m py_compile scripts/run_tests
 
 clean:
 	rm -rf build install log
