@@ -109,7 +109,7 @@ class KernelBench:
         """Measure this machine, and the kernel's two bounds on it (kernel_limits)."""
         from . import kernel_limits
         machine = kernel_limits.measure_machine(repeats=self.sizes.kernel_repeats,
-                                                scale=self.sizes.limits_scale)
+                                                scale=self.sizes.limits_scale, cores=self.cores)
         out = dict(machine)
         out.update(kernel_limits.limits(self.lanes, machine, cores=self.cores))
         return out
@@ -121,7 +121,7 @@ class KernelBench:
                     'vector_flops_per_ns', 'flops_per_gyro_sample', 'adds', 'muls',
                     'normals_per_gyro_sample', 'throughput_ns_per_gyro_sample_per_core',
                     'throughput_bound_gyro_samples_per_s', 'chain_ops_per_sample',
-                    'chain_ns_per_sample', 'latency_bound_samples_per_s'):
+                    'chain_ns_per_sample', 'latency_bound_samples_per_s', 'core_scaling'):
             v[f'limit_{key}'] = lim[key]
         n = self.sizes.kernel_samples
         v['single_ns'], v['single_cpu_ns'] = self.stream_ns([self.design], n)
@@ -184,7 +184,12 @@ def findings(m: Dict[str, float], ncpu: int, load: str = '') -> List[str]:
                 + ("the machine allows it; the lane loop's uncounted work (as for one gyro) "
                    'takes the rest.' if 60e6 < bound else 'above what this machine allows.'))
         if m.get('ensemble_fast/1thread', 2.0) < 1.9:
+            scaling = m.get('limit_core_scaling')
+            machine = (f'the machine itself gave {scaling:.2f} x one core with {ncpu} cores busy '
+                       'at once on plain arithmetic (case 0), so the threads got '
+                       f'{m["ensemble_fast/1thread"] / scaling:.2f} of what its cores allowed'
+                       if scaling else 'the second core was not free')
             notes.append(f'Ensemble threads: {m["ensemble_fast/1thread"]:.2f} x from one thread '
-                         f"to {ncpu}: the second core was not free; the machine's load average at "
-                         f"the rounds' starts: {load}.")
+                         f"to {ncpu}: {machine}; the machine's load average at the rounds' "
+                         f'starts: {load}.')
     return notes

@@ -40,6 +40,8 @@ from __future__ import annotations
 
 import inspect
 import math
+import os
+import threading
 import time
 import types
 from typing import Dict, Tuple
@@ -279,8 +281,58 @@ def _best(fn, repeats: int) -> float:
     return best
 
 
-def measure_machine(repeats: int = 3, scale: float = 1.0) -> Dict[str, float]:
-    """Latencies of a dependent add and multiply, the vector FP rate, the cost of a draw [ns]."""
+def core_scaling(cores: int, repeats: int = 3, scale: float = 1.0) -> float:
+    """
+    How many cores' worth of arithmetic ``cores`` threads get at once, each pinned to its own CPU.
+
+    The most that threads can give over one thread on this machine: the
+    cores of a shared VM need not each deliver a whole core while all are
+    busy, and /proc/stat need not show the steal.  ``_fp_throughput`` (no
+    memory traffic, no GIL) runs alone on each CPU, then on all at once;
+    the result is the sum over the threads of (best time alone / its time
+    beside the others): 1.0 for one core, ``cores`` for cores that never
+    slow each other.
+    """
+    cpus = sorted(os.sched_getaffinity(0))[:cores]
+    if len(cpus) < 2:
+        return 1.0
+    m = max(100, int(200_000 * scale))
+    _fp_throughput(10, 1.0)
+    before = os.sched_getaffinity(0)
+
+    def pinned(cpu, out, i):
+        os.sched_setaffinity(0, {cpu})    # this thread only (Linux)
+        t0 = time.perf_counter()
+        _fp_throughput(m, 1.0 + i)
+        out[i] = time.perf_counter() - t0
+    try:
+        alone = math.inf
+        for cpu in cpus:
+            for _ in range(repeats):
+                t = [0.0]
+                pinned(cpu, t, 0)
+                alone = min(alone, t[0])
+        best = 0.0
+        for _ in range(repeats):
+            times = [0.0] * len(cpus)
+            threads = [threading.Thread(target=pinned, args=(c, times, i))
+                       for i, c in enumerate(cpus)]
+            for th in threads:
+                th.start()
+            for th in threads:
+                th.join()
+            best = max(best, sum(alone / t for t in times))
+    finally:
+        os.sched_setaffinity(0, before)
+    return best
+
+
+def measure_machine(repeats: int = 3, scale: float = 1.0, cores: int = 1) -> Dict[str, float]:
+    """
+    Latencies of a dependent add and multiply, the vector FP rate, the cost of a draw [ns].
+
+    With ``cores`` > 1 also what that many cores give at once (:func:`core_scaling`).
+    """
     n = max(1000, int(20_000_000 * scale))
     _add_chain(10, 1.0)
     _mul_chain(10, 1.0)
@@ -298,6 +350,7 @@ def measure_machine(repeats: int = 3, scale: float = 1.0) -> Dict[str, float]:
         k = max(100, int(1_000_000 * scale) // lanes)
         out[f'normal_ns_{lanes}_lanes'] = _best(lambda: _draw(k, st, acc), repeats) / (
             3 * k * lanes) * 1e9
+    out['core_scaling'] = core_scaling(cores, repeats, scale)
     return out
 
 
@@ -320,5 +373,6 @@ def limits(lanes, machine: Dict[str, float], cores: int = 2) -> Dict[str, float]
             'latency_bound_samples_per_s': 1e9 / chain_ns, 'cores': float(cores)}
 
 
-__all__ = ['OpBook', 'Traced', 'count_kernel_ops', 'critical_path', 'limits', 'measure_machine',
+__all__ = ['OpBook', 'Traced', 'core_scaling', 'count_kernel_ops', 'critical_path', 'limits',
+           'measure_machine',
            'loop_math']

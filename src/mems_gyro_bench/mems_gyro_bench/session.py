@@ -125,7 +125,9 @@ class BenchRun:
         v['ensemble_plain'] = ens.plain()
         v['ensemble_fast/ensemble_plain'] = fast / v['ensemble_plain']
         v['ensemble_fast/1thread'] = fast / one
-        v['ensemble_fast/1thread_of_bound'] = fast / one / self.results.ncpu
+        # of what the cores give at once, measured in this round (case 0), else of the core count
+        cores = v.get('limit_core_scaling', self.results.ncpu)
+        v['ensemble_fast/1thread_of_bound'] = fast / one / cores
         bound = v.get('limit_throughput_bound_gyro_samples_per_s')
         if bound:
             v['ensemble_fast/bound'] = fast / bound

@@ -40,10 +40,10 @@ HEAD = ('case', 'figure', 'median', 'min..max', 'target', 'met', 'of bound')
 TABLE_NOTE = (
     '"of bound": the figure as a fraction of the bound measured in the same round (case 0): '
     "ensemble figures of the throughput bound (the cores' share of it for one thread; "
-    'threads over one thread of the core count), one gyro, the triad, fast_engine.run and '
-    "gyro_sensor's loop samples of the latency bound of one gyro's loop-carried chain (three "
-    'interleaved chains of the triad take no longer than one). "met": yes or NO against the '
-    'target, for the median.')
+    'threads over one thread of what the cores gave at once, all busy, on plain '
+    "arithmetic), one gyro, the triad, fast_engine.run and gyro_sensor's loop samples of the "
+    "latency bound of one gyro's loop-carried chain (three interleaved chains of the triad take "
+    'no longer than one). "met": yes or NO against the target, for the median.')
 
 #: figure key -> key of its per-round fraction of the bound
 BOUND_OF: Dict[str, str] = {
@@ -75,6 +75,8 @@ ROWS = (
      'throughput bound: one core per gyro-sample [ns]'),
     ('0 limit', 'limit_throughput_bound_gyro_samples_per_s',
      'throughput bound, {n} cores [gyro-samples/s]'),
+    ('0 limit', 'limit_core_scaling',
+     '{n} cores busy at once / one core, the same arithmetic on each (what threads can give)'),
     ('0 limit', 'limit_add_latency_ns', 'dependent add latency [ns]'),
     ('0 limit', 'limit_mul_latency_ns', 'dependent multiply latency [ns]'),
     ('0 limit', 'limit_chain_ops_per_sample',

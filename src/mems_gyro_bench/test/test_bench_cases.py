@@ -29,6 +29,7 @@ import os
 from pathlib import Path
 import struct
 import subprocess
+import threading
 
 from mems_gyro_bench import baseline, baseline_case, cli, config, engine_worker, imu_counter
 from mems_gyro_bench import report, sensor_case, table
@@ -359,3 +360,50 @@ def test_the_report_names_the_make_target_that_wrote_it():
     assert report._make_target(['--full', '--baseline', 'e4ea0d6']) == '`make bench-full`'
     assert report._make_target(['--cases', 'memory']) == 'the command'
     assert report._make_target(['--quick', '--full']) == 'the command'
+
+
+def test_core_scaling_times_each_cpu_alone_then_all_at_once_each_thread_pinned(monkeypatch):
+    """What threads can give: the sum over the threads of (best alone / its time beside)."""
+    from mems_gyro_bench import kernel_limits
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        pytest.skip('one CPU: nothing runs at once')
+    ran = []
+    ticks = threading.local()
+
+    def fake_fp(m, seed):      # record where it ran
+        ran.append((seed, frozenset(os.sched_getaffinity(0))))
+
+    def clock():               # each thread's own: every timed run takes one tick
+        ticks.n = getattr(ticks, 'n', 0) + 1
+        return float(ticks.n)
+    monkeypatch.setattr(kernel_limits, '_fp_throughput', fake_fp)
+    monkeypatch.setattr(kernel_limits.time, 'perf_counter', clock)
+    before = os.sched_getaffinity(0)
+    scaling = kernel_limits.core_scaling(2, repeats=2)
+    assert os.sched_getaffinity(0) == before               # the caller's affinity is back
+    together = [cpu for seed, cpu in ran[1 + 2 * 2:]]      # after the warm-up and the alone runs
+    assert sorted(together) == sorted([frozenset({cpus[0]}), frozenset({cpus[1]})] * 2)
+    assert {seed for seed, _ in ran[1 + 2 * 2:]} == {1.0, 2.0}    # one thread per CPU
+    # every timed run takes one tick of the fake clock, alone or beside: two whole cores
+    assert scaling == pytest.approx(2.0)
+    assert kernel_limits.core_scaling(1) == 1.0
+
+
+def test_the_ensemble_threads_are_held_against_what_the_cores_gave_at_once():
+    from mems_gyro_bench import kernel_case
+    m = {'limit_throughput_bound_gyro_samples_per_s': 1.3e8,
+         'limit_throughput_ns_per_gyro_sample_per_core': 15.0,
+         'limit_normals_per_gyro_sample': 3.0, 'limit_normal_ns_64_lanes': 4.3,
+         'limit_flops_per_gyro_sample': 150.0, 'limit_vector_flops_per_ns': 7.0,
+         'ensemble_fast_gyro_samples_per_s': 9.8e7, 'ensemble_fast_1thread': 5.2e7,
+         'ensemble_fast/1thread': 1.87, 'limit_core_scaling': 1.9}
+    notes = ' '.join(kernel_case.findings(m, 2, load='0.5 0.4 0.3'))
+    assert 'the machine itself gave 1.90 x one core with 2 cores busy' in notes
+    assert 'the threads got 0.98 of what its cores allowed' in notes
+    del m['limit_core_scaling']
+    assert 'the second core was not free' in ' '.join(kernel_case.findings(m, 2))
+    r = _results([{'limit_core_scaling': 1.9}], cases=('kernel',))
+    rows = {row[1]: row for row in table.table_rows(r)}
+    assert rows['2 cores busy at once / one core, the same arithmetic on each '
+                '(what threads can give)'][2] == '1.9'
