@@ -174,10 +174,9 @@ def test_the_stamp_covers_the_core_and_the_defining_package(tmp_path):
     from mems_gyro_core import kernel
     assert jit.stamped_dirs(kernel.advance_lanes) == (str(jit.PACKAGE_DIR),)
     assert jit.PACKAGE_DIR == Path(mems_gyro_core.__file__).resolve().parent
-
-    def local():
-        pass
-    assert jit.stamped_dirs(local) == (str(jit.PACKAGE_DIR),)  # a test module: no package
+    def twice(x):       # a function of this test module, which is in no package
+        return 2 * x
+    assert jit.stamped_dirs(twice) == (str(jit.PACKAGE_DIR),)
 
 
 def test_the_sources_hash_follows_names_and_contents_not_times(tmp_path):
