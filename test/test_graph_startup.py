@@ -73,6 +73,7 @@ def test_missing_peer_is_named_after_the_start_up_wait(graph):
     assert time.monotonic() - t0 >= 3.0
     out = r.output
     assert 'the graph did not start within startup_timeout_s = 3.0 s' in out, out
+    assert 'nodes discovered in /: /plant (1 in the domain)' in out, out
     for missing in ('/proof_mass/position: no subscription of force_balance yet',
                     '/sense/control_force: no publisher of force_balance yet',
                     '/rate_input: no publisher of scenario yet'):
@@ -141,3 +142,6 @@ def test_the_options_nodes_name_their_peers_in_the_start_gate(graph):
         assert 'the graph did not start within startup_timeout_s = 3.0 s' in r.output, r.output
         for missing in OPTION_GATES[case][2]:
             assert f'/{case}/{missing}' in r.output, (case, missing, r.output)
+        # four processes, one per namespace, in one domain: each lists itself alone in its own
+        node = OPTION_GATES[case][0]
+        assert f'nodes discovered in /{case}: /{case}/{node} (' in r.output, (case, r.output)

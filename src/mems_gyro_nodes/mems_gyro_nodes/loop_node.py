@@ -344,6 +344,25 @@ class LoopNode(Node, ABC):
         if end is not None and not end.done():
             end.set_result(True)
 
+    def nodes_discovered(self) -> str:
+        """
+        Say which nodes of this namespace, and how many in the domain, discovery has shown.
+
+        A start that never completes is a peer not running, or a peer whose
+        process runs but whose participant, or only some of whose endpoints,
+        discovery never delivered (RELIABILITY.md, rows 77 and 84): the list
+        tells the two apart.
+        """
+        ns = self.get_namespace().rstrip('/')
+        try:
+            names = sorted(f'{n_ns.rstrip("/")}/{n}'
+                           for n, n_ns in self.get_node_names_and_namespaces())
+        except Exception as exc:  # noqa: BLE001 - a report of a failure must not fail
+            return f'the nodes discovered could not be listed ({exc})'
+        mine = [n for n in names if n.rpartition('/')[0] == ns]
+        return (f'nodes discovered in {ns or "/"}: {", ".join(mine) or "none"} '
+                f'({len(names)} in the domain)')
+
     def check_watchdog(self) -> None:
         """
         Stop a start longer than ``startup_timeout_s``, or a run stalled for ``loop_timeout_s``.
@@ -361,8 +380,9 @@ class LoopNode(Node, ABC):
                 what = (f'still missing: {self.missing_peers()}' if not self._gate_open else
                         f'peers matched, but no loop message yet: waiting for {self.waiting_for}')
                 self.fail(f'the graph did not start within startup_timeout_s = '
-                          f'{self.cfg.startup_timeout_s} s; {what} (is the rest of the graph '
-                          'running, on this namespace and ROS_DOMAIN_ID?)')
+                          f'{self.cfg.startup_timeout_s} s; {what}; {self.nodes_discovered()} '
+                          '(is the rest of the graph running, on this namespace and '
+                          'ROS_DOMAIN_ID?)')
             return
         idle = now - self._last_progress
         if idle > UNANNOUNCED_CHECK_S and self._readers:
