@@ -128,7 +128,7 @@ BENCH_ARGS ?=
 bench: build
 	$(WS) python -m mems_gyro_bench $(if $(BASELINE),--baseline $(BASELINE),) $(BENCH_ARGS)
 
-# make bench and the long cases: memory (a 1,000,000-sample recorded run, about 4 minutes) and
+# make bench and the long cases: memory (a 1,000,000-sample recorded run, 4-6 minutes) and
 # the before/after against BASELINE (e4ea0d6 unless given; BASELINE= leaves it out)
 bench-full: BASELINE ?= e4ea0d6
 bench-full: build

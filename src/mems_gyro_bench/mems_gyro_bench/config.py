@@ -36,7 +36,7 @@ ALL_CASES = ('kernel', 'sensor', 'pingpong', 'graph', 'record', 'composed', 'eng
 #: Cases a plain ``bench`` leaves out: ``baseline`` runs when ``--baseline REV`` names the code.
 OPTIONAL_CASES = ('baseline',)
 #: Cases only ``--full`` (``make bench-full``) runs: issue 13 keeps ``make bench`` under 10
-#: minutes, and memory's 1,000,000-sample four-process run alone takes 200-230 s of them.
+#: minutes, and memory's 1,000,000-sample four-process run alone takes 4-6 minutes.
 FULL_ONLY_CASES = ('memory',)
 
 #: Domains of the bench's cases (within the tests' 1..101, leased with the same locks).
@@ -60,8 +60,10 @@ class Sizes:
     scale_duration_s: float = 0.015
     scale_ks: Tuple[int, ...] = (1, 2, 4)
     memory_samples: int = 1_000_000
-    memory_budget_s: float = 240.0      # wall seconds the memory run may take at most
-    total_budget_s: float = 960.0       # the whole bench stays under 16 minutes
+    # wall seconds the memory run may take at most: the 1,000,000 samples down to 1,850 samples/s
+    # of the graph (the last machine ran 3,000-4,300); only make bench-full and --cases memory
+    # run it, so no budget of the whole bench caps it
+    memory_budget_s: float = 600.0
     profile_duration_s: float = 0.01
     profile_engine_s: float = 0.01
     kernel_samples: int = 600_000       # loop samples per timed call of one gyro and the triad
@@ -78,7 +80,7 @@ QUICK = Sizes(repeats=1, pingpong_s=0.3, pingpong_warmup=50, graph_duration_s=0.
               composed_duration_s=0.002, engine_plain_s=0.002, engine_fast_s=0.005,
               ensemble_members=4, ensemble_fast_s=0.002, ensemble_plain_s=0.001,
               scale_duration_s=0.002, scale_ks=(1, 2), memory_samples=4000,
-              memory_budget_s=60.0, total_budget_s=600.0, profile_duration_s=0.002,
+              memory_budget_s=60.0, profile_duration_s=0.002,
               profile_engine_s=0.002, kernel_samples=2000, kernel_repeats=1, limits_scale=0.01,
               baseline_fast_s=0.002, baseline_plain_s=0.002, baseline_calls=1,
               sensor_single_s=0.05, sensor_triad_s=0.02)

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Callable, Dict, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from . import record_case, scale_case
 from .baseline import Tree
@@ -41,6 +41,21 @@ from .profile_case import profile_composed, profile_engine
 from .results import Results, stamp
 from .sensor_case import SensorBench
 from .stats import fmt, med
+
+
+def memory_run_samples(sizes: Sizes, graph_rates: List[float]) -> Tuple[int, float]:
+    """
+    Return the memory run's samples and graph rate: all it asks, unless they overrun its time.
+
+    The rate is the median of the run's graph rounds; without a graph case
+    a guess of 3,000 samples/s.  The run is shortened only on a machine
+    whose graph cannot do ``memory_samples`` within ``memory_budget_s``
+    (with a tenth to spare for the recorder beside it).
+    """
+    rate = med(graph_rates) if graph_rates else float('nan')
+    if not rate == rate or rate <= 0:
+        rate = 3000.0
+    return int(min(sizes.memory_samples, max(2000, 0.9 * rate * sizes.memory_budget_s))), rate
 
 
 class BenchRun:
@@ -208,12 +223,8 @@ class BenchRun:
 
     def _memory(self) -> None:
         s, extra = self.sizes, self.results.extra
-        rate = med([v['graph'] for v in self.results.rounds if 'graph' in v])
-        if not rate == rate or rate <= 0:   # no graph case in this run: a guess
-            rate = 3000.0
-        left = s.total_budget_s - (time.monotonic() - self.t_start) - 20.0
-        budget = max(10.0, min(s.memory_budget_s, left))
-        samples = int(min(s.memory_samples, max(2000, 0.9 * rate * budget)))
+        samples, rate = memory_run_samples(s, [v['graph'] for v in self.results.rounds
+                                               if 'graph' in v])
         extra['memory_requested'] = s.memory_samples
         self.say(f'memory: a {samples:,}-sample four-process run with a recorder '
                  f'(about {samples / rate:.0f} s at {fmt(rate)} samples/s)')

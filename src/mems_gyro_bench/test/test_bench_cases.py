@@ -407,3 +407,15 @@ def test_the_ensemble_threads_are_held_against_what_the_cores_gave_at_once():
     rows = {row[1]: row for row in table.table_rows(r)}
     assert rows['2 cores busy at once / one core, the same arithmetic on each '
                 '(what threads can give)'][2] == '1.9'
+
+
+def test_the_memory_run_takes_its_million_samples_unless_the_graph_is_too_slow_for_them():
+    from mems_gyro_bench.session import memory_run_samples
+    full = config.Sizes()
+    assert full.memory_samples == 1_000_000
+    assert memory_run_samples(full, [3500.0, 3300.0, 3900.0]) == (1_000_000, 3500.0)
+    assert memory_run_samples(full, []) == (1_000_000, 3000.0)    # no graph case: the guess
+    # a graph too slow for them in memory_budget_s: as many as fit, a tenth to spare
+    samples, rate = memory_run_samples(full, [1000.0])
+    assert rate == 1000.0 and samples == int(0.9 * 1000.0 * full.memory_budget_s) < 1_000_000
+    assert memory_run_samples(config.QUICK, [3000.0])[0] == config.QUICK.memory_samples
