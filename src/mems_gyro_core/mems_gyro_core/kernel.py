@@ -275,8 +275,8 @@ def _copy_tables(b, ot, t, p):  # pragma: no cover - compiled
     Each row's four loads come before its four stores, so that they are one
     vector load and one vector store.  A loop of a load and a store per lane
     stays scalar: the compiler may not move the next load above a store to
-    ``b`` that might alias it, and that copy cost the triad 11 ns a sample
-    (50 against 39 without noise).
+    ``b`` that might alias it, and that scalar copy was a fifth of the
+    triad's sample.  Four lanes written out: the lanes of ``TABLES_COPIED_AT``.
     """
     for r in range(N_TAB):
         v0, v1, v2, v3 = t[p, r, 0], t[p, r, 1], t[p, r, 2], t[p, r, 3]
