@@ -174,6 +174,7 @@ def test_the_stamp_covers_the_core_and_the_defining_package(tmp_path):
     from mems_gyro_core import kernel
     assert jit.stamped_dirs(kernel.advance_lanes) == (str(jit.PACKAGE_DIR),)
     assert jit.PACKAGE_DIR == Path(mems_gyro_core.__file__).resolve().parent
+
     def twice(x):       # a function of this test module, which is in no package
         return 2 * x
     assert jit.stamped_dirs(twice) == (str(jit.PACKAGE_DIR),)
