@@ -41,6 +41,7 @@ from __future__ import annotations
 import inspect
 import math
 import os
+import statistics
 import threading
 import time
 import types
@@ -288,10 +289,14 @@ def core_scaling(cores: int, repeats: int = 3, scale: float = 1.0) -> float:
     The most that threads can give over one thread on this machine: the
     cores of a shared VM need not each deliver a whole core while all are
     busy, and /proc/stat need not show the steal.  ``_fp_throughput`` (no
-    memory traffic, no GIL) runs alone on each CPU, then on all at once;
-    the result is the sum over the threads of (best time alone / its time
-    beside the others): 1.0 for one core, ``cores`` for cores that never
-    slow each other.
+    memory traffic, no GIL) runs alone on each CPU, then on all at once,
+    then alone again; a round's figure is the sum over the threads of (its
+    CPU's mean time alone, before and after / its time beside the others):
+    1.0 for one core, ``cores`` for cores that never slow each other.  The
+    alone runs bracket the together run, so a machine whose speed drifts
+    during the round moves both sides alike; one timed alone long before
+    the together run read above ``cores`` when the machine sped up between.
+    The median of the rounds.
     """
     cpus = sorted(os.sched_getaffinity(0))[:cores]
     if len(cpus) < 2:
@@ -305,26 +310,28 @@ def core_scaling(cores: int, repeats: int = 3, scale: float = 1.0) -> float:
         t0 = time.perf_counter()
         _fp_throughput(m, 1.0 + i)
         out[i] = time.perf_counter() - t0
+
+    def alone():
+        times = [0.0] * len(cpus)
+        for i, cpu in enumerate(cpus):
+            pinned(cpu, times, i)
+        return times
+    rounds = []
     try:
-        alone = math.inf
-        for cpu in cpus:
-            for _ in range(repeats):
-                t = [0.0]
-                pinned(cpu, t, 0)
-                alone = min(alone, t[0])
-        best = 0.0
         for _ in range(repeats):
-            times = [0.0] * len(cpus)
-            threads = [threading.Thread(target=pinned, args=(c, times, i))
+            first = alone()
+            beside = [0.0] * len(cpus)
+            threads = [threading.Thread(target=pinned, args=(c, beside, i))
                        for i, c in enumerate(cpus)]
             for th in threads:
                 th.start()
             for th in threads:
                 th.join()
-            best = max(best, sum(alone / t for t in times))
+            last = alone()
+            rounds.append(sum(0.5 * (a + b) / t for a, b, t in zip(first, last, beside)))
     finally:
         os.sched_setaffinity(0, before)
-    return best
+    return statistics.median(rounds)
 
 
 def measure_machine(repeats: int = 3, scale: float = 1.0, cores: int = 1) -> Dict[str, float]:

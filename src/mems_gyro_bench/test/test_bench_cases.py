@@ -363,7 +363,7 @@ def test_the_report_names_the_make_target_that_wrote_it():
 
 
 def test_core_scaling_times_each_cpu_alone_then_all_at_once_each_thread_pinned(monkeypatch):
-    """What threads can give: the sum over the threads of (best alone / its time beside)."""
+    """What threads can give: the sum over the threads of (time alone / its time beside)."""
     from mems_gyro_bench import kernel_limits
     cpus = sorted(os.sched_getaffinity(0))
     if len(cpus) < 2:
@@ -382,12 +382,35 @@ def test_core_scaling_times_each_cpu_alone_then_all_at_once_each_thread_pinned(m
     before = os.sched_getaffinity(0)
     scaling = kernel_limits.core_scaling(2, repeats=2)
     assert os.sched_getaffinity(0) == before               # the caller's affinity is back
-    together = [cpu for seed, cpu in ran[1 + 2 * 2:]]      # after the warm-up and the alone runs
-    assert sorted(together) == sorted([frozenset({cpus[0]}), frozenset({cpus[1]})] * 2)
-    assert {seed for seed, _ in ran[1 + 2 * 2:]} == {1.0, 2.0}    # one thread per CPU
+    one, two = frozenset({cpus[0]}), frozenset({cpus[1]})
+    for r in range(2):         # after the warm-up, each round: alone, both at once, alone again
+        runs = ran[1 + 6 * r:7 + 6 * r]
+        assert [cpu for _, cpu in runs[:2]] == [one, two] == [cpu for _, cpu in runs[4:]]
+        assert sorted(runs[2:4]) == sorted([(1.0, one), (2.0, two)])   # one thread per CPU
     # every timed run takes one tick of the fake clock, alone or beside: two whole cores
     assert scaling == pytest.approx(2.0)
     assert kernel_limits.core_scaling(1) == 1.0
+
+
+def test_core_scaling_does_not_read_a_machine_that_speeds_up_as_more_than_its_cores(monkeypatch):
+    """Alone runs before and after the one beside: a steady speed-up cancels, not above 2."""
+    from mems_gyro_bench import kernel_limits
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip('one CPU: nothing runs at once')
+    now = threading.local()
+    calls = []
+
+    def fake_fp(m, seed):      # the machine speeds up through each round: 3 s, 2 s, 1 s
+        main = threading.current_thread() is threading.main_thread()
+        if main:
+            calls.append(seed)
+        phase = (len(calls) - 2) % 4 if main else None
+        now.t = getattr(now, 't', 0.0) + (2.0 if phase is None else 3.0 if phase < 2 else 1.0)
+
+    monkeypatch.setattr(kernel_limits, '_fp_throughput', fake_fp)
+    monkeypatch.setattr(kernel_limits.time, 'perf_counter', lambda: getattr(now, 't', 0.0))
+    # each thread beside the other ran at its CPU's speed of that moment: two whole cores
+    assert kernel_limits.core_scaling(2, repeats=3) == pytest.approx(2.0)
 
 
 def test_the_ensemble_threads_are_held_against_what_the_cores_gave_at_once():

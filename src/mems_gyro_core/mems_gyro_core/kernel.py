@@ -276,11 +276,20 @@ def _copy_tables(b, ot, t, p):  # pragma: no cover - compiled
     vector load and one vector store.  A loop of a load and a store per lane
     stays scalar: the compiler may not move the next load above a store to
     ``b`` that might alias it, and that scalar copy was a fifth of the
-    triad's sample.  Four lanes written out: the lanes of ``TABLES_COPIED_AT``.
+    triad's sample.  Four lanes written out (``_COPY_TABLES_LANES``, checked
+    against ``TABLES_COPIED_AT`` when the module loads).
     """
     for r in range(N_TAB):
         v0, v1, v2, v3 = t[p, r, 0], t[p, r, 1], t[p, r, 2], t[p, r, 3]
         b[ot + r, 0], b[ot + r, 1], b[ot + r, 2], b[ot + r, 3] = v0, v1, v2, v3
+
+
+#: the lanes _copy_tables writes out: a TABLES_COPIED_AT other than these would copy some
+#: lanes' tables and leave the others' stale, so the module refuses to load.
+_COPY_TABLES_LANES = 4
+if TABLES_COPIED_AT != _COPY_TABLES_LANES:  # pragma: no cover - an edit of this module
+    raise ImportError(f'kernel.TABLES_COPIED_AT is {TABLES_COPIED_AT}, but _copy_tables writes '
+                      f'out {_COPY_TABLES_LANES} lanes: change both together')
 
 
 @jit_inline

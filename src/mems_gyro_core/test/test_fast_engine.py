@@ -169,6 +169,20 @@ def test_lane_widths_and_groups_do_not_change_a_member(r1_cfg, members, group):
                                           s.values.view(np.uint64), err_msg=f'{i} {name}')
 
 
+def test_the_kernel_refuses_to_load_with_a_copy_width_its_copy_does_not_write(tmp_path):
+    """_copy_tables writes out four lanes; a TABLES_COPIED_AT edited alone stops the import."""
+    import importlib.util
+    from mems_gyro_core import kernel
+    src = open(kernel.__file__).read()
+    assert src.count('TABLES_COPIED_AT = 4\n') == 1
+    edited = tmp_path / 'kernel_edited.py'
+    edited.write_text(src.replace('TABLES_COPIED_AT = 4\n', 'TABLES_COPIED_AT = 8\n'))
+    spec = importlib.util.spec_from_file_location('mems_gyro_core.kernel_edited', edited)
+    module = importlib.util.module_from_spec(spec)
+    with pytest.raises(ImportError, match='TABLES_COPIED_AT is 8, but _copy_tables writes out 4'):
+        spec.loader.exec_module(module)
+
+
 def test_loop_stream_refuses_bad_rates(r1_cfg):
     stream = fast_engine.LoopStream([build_design(r1_cfg)] * 2)
     with pytest.raises(ValueError, match='2 members'):
