@@ -112,10 +112,32 @@ class GraphResult:
         return sum(p.samples for p in self.plants) / span if span > 0 else float('nan')
 
 
-def loop_cpus(gyro: int, ncpu: int) -> Dict[str, Optional[int]]:
-    """Cores of one gyro's processes: loop pair on one core, add-on and scenario on the other."""
+#: how K gyros' processes are laid out on the cores (loop_cpus): 'auto' splits one gyro
+#: over two cores while the gyros are fewer than the cores and gives each gyro a core of its
+#: own from there; 'split' and 'whole' force either
+LAYOUTS = ('auto', 'split', 'whole')
+
+
+def loop_cpus(gyro: int, ncpu: int, gyros: int = 1,
+              layout: str = 'auto') -> Dict[str, Optional[int]]:
+    """
+    Cores of one gyro's processes, ``gyro`` of ``gyros``.
+
+    Split: the loop pair (plant, force_balance, which never run at once) on
+    one core, the add-on and the scenario on the other, so a gyro alone
+    keeps the second core for its helpers.  Whole: all four on core
+    ``gyro % ncpu``.  Once there are as many gyros as cores, a split layout
+    puts processes of two gyros on every core, and a core that switches
+    between different gyros' processes pays for it on every wake-up (case 6
+    measures both layouts at K = ncpu: about a quarter more CPU per loop
+    sample split); 'auto' keeps each gyro whole from there.
+    """
+    if layout not in LAYOUTS:
+        raise ValueError(f'layout {layout!r}: one of {", ".join(LAYOUTS)}')
     if ncpu < 2:
         return {n: 0 for n in GRAPH_NODES}
+    if layout == 'whole' or (layout == 'auto' and gyros >= ncpu):
+        return {n: gyro % ncpu for n in GRAPH_NODES}
     a, b = gyro % 2, (gyro + 1) % 2
     return {'plant': a, 'force_balance': a, 'adaptive_addon': b, 'scenario': b}
 
@@ -139,8 +161,8 @@ def command_text(exe: str, args: Sequence[str], cpu: Optional[int]) -> str:
 
 def start_gyros(graph: ProcessGroup, box: Sandbox, params: str, overrides: Dict, k: int,
                 composed: bool, ncpu: int, namespaced: bool,
-                base_env: Optional[Dict[str, str]] = None) -> List[str]:
-    """Start K gyros (four processes or one each); their command lines."""
+                base_env: Optional[Dict[str, str]] = None, layout: str = 'auto') -> List[str]:
+    """Start K gyros (four processes or one each) laid out by ``layout``; their command lines."""
     commands = []
     for i in range(k):
         ns = f'/g{i}' if namespaced else None
@@ -150,7 +172,7 @@ def start_gyros(graph: ProcessGroup, box: Sandbox, params: str, overrides: Dict,
         args = ros_args(params, ov, ns)
         shown = ros_args(display_path(params), ov, ns)
         tag = f'g{i}.' if ns else ''
-        cpus = loop_cpus(i, ncpu)
+        cpus = loop_cpus(i, ncpu, k, layout)
         for exe in (('gyro_composed',) if composed else GRAPH_NODES):
             cpu = cpus['plant' if composed else exe]
             graph.start_node(exe, args=args, env=pin_env(box, cpu, base_env), name=tag + exe)

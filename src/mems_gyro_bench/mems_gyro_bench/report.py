@@ -90,6 +90,7 @@ def _scale_finding(r: Results, m: Dict[str, float]) -> List[str]:
                      f'x{more:.2f} (the CPU per switch x{dearer:.2f}). ')
         else:
             text += '. '
+    text += _layout_finding(r, m)
     if not bend:
         return [text + 'It does not bend within these K.']
     a, b, gain = bend
@@ -109,6 +110,23 @@ def _scale_finding(r: Results, m: Dict[str, float]) -> List[str]:
                  f'{r.extra.get("load_end")}), so the bend is the share of the CPU the graph '
                  'gets.')
     return [text]
+
+
+def _layout_finding(r: Results, m: Dict[str, float]) -> str:
+    """Say what a core of its own per gyro gave at K = ncpu, against one gyro's split layout."""
+    n, nan = r.ncpu, float('nan')
+    ratio, dearer = m.get('scale_whole/split', nan), m.get('scale_split_cpu/whole_cpu', nan)
+    if not (ratio == ratio and dearer == dearer):
+        return ''
+    return (f'At K = {n}, a core per gyro gives x{ratio:.2f} the aggregate of the split layout '
+            f'(each gyro as one gyro runs: its loop pair on one core, its helpers on the other), '
+            f'which spends x{dearer:.2f} the CPU per loop sample '
+            f'({m.get("scale_split_cpu_us_per_sample", nan):.0f} against '
+            f'{m.get(f"scale_{n}_cpu_us_per_sample", nan):.0f} us; '
+            f'{m.get("scale_split_cpu_us_per_switch", nan):.1f} against '
+            f'{m.get(f"scale_{n}_cpu_us_per_switch", nan):.1f} us per context switch): a core '
+            "that switches between different gyros' processes pays for it on every wake-up; "
+            'beyond K = the cores, two gyros share each core again. ')
 
 
 def _memory_finding(r: Results) -> List[str]:
@@ -195,10 +213,11 @@ def _method(r: Results) -> List[str]:
         '`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`, Fast DDS; the /dev/shm files it created are '
         'removed afterwards.',
         '- Pinning (`MEMS_GYRO_CPUS` per process, read by the node runner, which pins every '
-        "thread of the process, the DDS listener threads too): a gyro's loop pair (plant, "
-        'force_balance) on one core, its adaptive_addon and scenario on the other; gyro i of K '
-        'uses core i % 2 for its pair. The tuned ping-pongs pin both processes to core 0, like '
-        'the loop pair; the composed graph and the in-process ping-pong run on core 0.',
+        "thread of the process, the DDS listener threads too): one gyro's loop pair (plant, "
+        'force_balance) on one core, its adaptive_addon and scenario on the other; K gyros, as '
+        f'many as the cores or more: all four processes of gyro i on core i % {r.ncpu} (case 6 '
+        'runs K = the cores in both layouts). The tuned ping-pongs pin both processes to core 0, '
+        'like the loop pair; the composed graph and the in-process ping-pong run on core 0.',
         "- Pumping: once started, the four-process graph's nodes run their events back to back "
         'inside the EventsExecutor (`spin_until_future_complete` until the next check or their '
         'end), and so do the tuned ping-pongs (`--spin batch`) they are held against; the '

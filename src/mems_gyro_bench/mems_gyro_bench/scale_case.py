@@ -82,10 +82,10 @@ def by_kind(per_process: Dict[str, float]) -> Dict[str, float]:
     return out
 
 
-def run_scaled(params: str, duration_s: float, log_dir: str, k: int,
-               ncpu: int = 2) -> Tuple[GraphResult, Dict[str, float], Dict[str, float]]:
+def run_scaled(params: str, duration_s: float, log_dir: str, k: int, ncpu: int = 2,
+               layout: str = 'auto') -> Tuple[GraphResult, Dict[str, float], Dict[str, float]]:
     """
-    Run K namespaced gyros to their ends.
+    Run K namespaced gyros to their ends, laid out on the cores by ``layout`` (loop_cpus).
 
     Returns the result, CPU seconds per node kind, and the context switches
     of all the processes over the loop's span ({'voluntary': n, 'involuntary': n}).
@@ -94,7 +94,8 @@ def run_scaled(params: str, duration_s: float, log_dir: str, k: int,
     with sandbox() as box:
         graph = ProcessGroup(log_dir)
         try:
-            cmds = start_gyros(graph, box, params, overrides, k, False, ncpu, True)
+            cmds = start_gyros(graph, box, params, overrides, k, False, ncpu, True,
+                               layout=layout)
             limit = 120.0 + 1.3e6 * duration_s * k / 300.0
             series = sample_by_process(graph.processes, lambda: not graph.running(), limit)
             bad = {n: c for n, c in graph.poll().items() if c != 0}
@@ -115,26 +116,43 @@ def run_scaled(params: str, duration_s: float, log_dir: str, k: int,
     return res, by_kind(per), switches
 
 
+def run_one(v: Dict[str, float], key: str, params: str, duration_s: float, log_dir: str, k: int,
+            ncpu: int, commands: Dict[str, List[str]], layout: str) -> None:
+    """One run of K gyros: its figures into ``v`` under ``key`` (``scale_2``, ``scale_split``)."""
+    from .stats import med
+    g, kinds, switches = run_scaled(params, duration_s, log_dir, k, ncpu, layout)
+    commands.setdefault(key.replace('scale_', 'scale').replace('split', f'{k} split'), g.commands)
+    n = sum(p.samples for p in g.plants)
+    v[key] = g.rate
+    v[f'{key}_per_gyro'] = med([p.rate for p in g.plants])
+    v[f'{key}_cores_busy'] = g.cores_busy
+    v[f'{key}_cpu_us_per_sample'] = g.cpu_us_per_sample
+    for kind, c in kinds.items():
+        v[f'{key}_{kind}_cpu_us_per_sample'] = 1e6 * c / n
+    total = switches['voluntary'] + switches['involuntary']
+    v[f'{key}_switches_per_sample'] = total / n
+    v[f'{key}_involuntary_per_sample'] = switches['involuntary'] / n
+    v[f'{key}_cpu_us_per_switch'] = 1e6 * g.cpu_s / total if total > 0 else float('nan')
+
+
 def measure(v: Dict[str, float], params: str, duration_s: float, ks: Sequence[int], logs: str,
             ncpu: int, commands: Dict[str, List[str]], say=print) -> None:
-    """Figures of case 6 into ``v``: aggregate, per gyro, CPU per sample, per node kind."""
-    from .stats import med
+    """
+    Figures of case 6 into ``v``: aggregate, per gyro, CPU per sample, per node kind.
+
+    K = ncpu runs twice: laid out as every K is ('auto': a core per gyro
+    from there), and split as one gyro runs (``scale_split_*``): the pair
+    of figures is what the layout is chosen on.
+    """
     for k in ks:
-        g, kinds, switches = run_scaled(params, duration_s, os.path.join(logs, f'scale{k}'), k,
-                                        ncpu)
-        commands.setdefault(f'scale{k}', g.commands)
-        n = sum(p.samples for p in g.plants)
-        v[f'scale_{k}'] = g.rate
-        v[f'scale_{k}_per_gyro'] = med([p.rate for p in g.plants])
-        v[f'scale_{k}_cores_busy'] = g.cores_busy
-        v[f'scale_{k}_cpu_us_per_sample'] = g.cpu_us_per_sample
-        for kind, c in kinds.items():
-            v[f'scale_{k}_{kind}_cpu_us_per_sample'] = 1e6 * c / n
-        total = switches['voluntary'] + switches['involuntary']
-        v[f'scale_{k}_switches_per_sample'] = total / n
-        v[f'scale_{k}_involuntary_per_sample'] = switches['involuntary'] / n
-        v[f'scale_{k}_cpu_us_per_switch'] = (1e6 * g.cpu_s / total if total > 0
-                                             else float('nan'))
+        run_one(v, f'scale_{k}', params, duration_s, os.path.join(logs, f'scale{k}'), k, ncpu,
+                commands, 'auto')
+    if ncpu >= 2 and ncpu in ks:
+        run_one(v, 'scale_split', params, duration_s, os.path.join(logs, 'scale_split'), ncpu,
+                ncpu, commands, 'split')
+        v['scale_whole/split'] = v[f'scale_{ncpu}'] / v['scale_split']
+        v['scale_split_cpu/whole_cpu'] = (v['scale_split_cpu_us_per_sample']
+                                          / v[f'scale_{ncpu}_cpu_us_per_sample'])
     k1 = ks[0]
     for k in ks:
         v[f'scale_{k}/scale_{k1}'] = v[f'scale_{k}'] / v[f'scale_{k1}']

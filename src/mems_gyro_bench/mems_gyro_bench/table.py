@@ -158,6 +158,14 @@ SCALE_ROWS = (
 #: rows after case 6 (gyro_sensor, the baseline)
 LATER_ROWS = (
     ('6 scale', 'scale_4/scale_2', 'K=4 aggregate / K=2'),
+    ('6 scale', 'scale_split',
+     'K={n} again, each gyro split as one gyro runs (its loop pair on one core, its helpers on '
+     'the other), aggregate [samples/s]'),
+    ('6 scale', 'scale_split_cpu_us_per_sample', 'K={n} split: CPU time per loop sample [us]'),
+    ('6 scale', 'scale_split_cpu_us_per_switch', 'K={n} split: CPU time per context switch [us]'),
+    ('6 scale', 'scale_whole/split', 'K={n}: a core per gyro / split, aggregate'),
+    ('6 scale', 'scale_split_cpu/whole_cpu',
+     'K={n}: split / a core per gyro, CPU per loop sample'),
 )
 
 #: the rows the case modules define, after LATER_ROWS

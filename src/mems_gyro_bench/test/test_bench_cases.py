@@ -442,3 +442,51 @@ def test_the_memory_run_takes_its_million_samples_unless_the_graph_is_too_slow_f
     samples, rate = memory_run_samples(full, [1000.0])
     assert rate == 1000.0 and samples == int(0.9 * 1000.0 * full.memory_budget_s) < 1_000_000
     assert memory_run_samples(config.QUICK, [3000.0])[0] == config.QUICK.memory_samples
+
+
+def test_one_gyro_splits_over_the_cores_and_as_many_gyros_as_cores_get_one_each():
+    from mems_gyro_bench.graph_case import loop_cpus
+    one = loop_cpus(0, 2)
+    assert one == {'plant': 0, 'force_balance': 0, 'adaptive_addon': 1, 'scenario': 1}
+    for k in (2, 4):        # every process of gyro i on core i % 2
+        for i in range(k):
+            assert set(loop_cpus(i, 2, k).values()) == {i % 2}
+    assert loop_cpus(1, 2, 2, 'split') == {'plant': 1, 'force_balance': 1,
+                                           'adaptive_addon': 0, 'scenario': 0}
+    assert set(loop_cpus(1, 2, 1, 'whole').values()) == {1}
+    assert set(loop_cpus(3, 1, 4).values()) == {0}          # one core: everything on it
+    with pytest.raises(ValueError, match="layout 'diagonal': one of auto, split, whole"):
+        loop_cpus(0, 2, 2, 'diagonal')
+
+
+def test_the_scale_case_says_what_a_core_per_gyro_gave_against_the_split_layout(monkeypatch):
+    """K = ncpu runs in both layouts; the report holds them side by side."""
+    from mems_gyro_bench import scale_case
+    from mems_gyro_bench.graph_case import GraphResult, PlantRun
+    runs = []
+
+    def fake_run(params, duration_s, log_dir, k, ncpu, layout):
+        runs.append((k, layout))
+        cpu_us = {'auto': 350.0 if k < 2 else 400.0, 'split': 500.0}[layout]
+        rate = 2.0 / cpu_us * 1e6 if k > 1 else 3000.0
+        span = 10_000 * k / rate
+        plants = [PlantRun(f'g{i}', 10_000, 0.0, span, span) for i in range(k)]
+        g = GraphResult(plants, [], [f'cmd {layout}'])
+        g.cpu_s = cpu_us * 1e-6 * 10_000 * k
+        return g, {'plant': g.cpu_s / 2, 'force_balance': g.cpu_s / 2}, {
+            'voluntary': 150_000.0 * k, 'involuntary': 50_000.0 * k}
+    monkeypatch.setattr(scale_case, 'run_scaled', fake_run)
+    v, commands = {}, {}
+    scale_case.measure(v, 'p.yaml', 0.01, (1, 2, 4), '/tmp/none', 2, commands, say=lambda _: 0)
+    assert runs == [(1, 'auto'), (2, 'auto'), (4, 'auto'), (2, 'split')]
+    assert sorted(commands) == ['scale1', 'scale2', 'scale2 split', 'scale4']
+    assert v['scale_whole/split'] == pytest.approx(500.0 / 400.0)
+    assert v['scale_split_cpu/whole_cpu'] == pytest.approx(1.25)
+    r = _results([v, v], cases=('scale',))
+    rows = {row[1]: row for row in table.table_rows(r)}
+    assert rows['K=2: a core per gyro / split, aggregate'][2] == '1.25'
+    text = ' '.join(report._scale_finding(r, r.medians()))
+    assert 'At K = 2, a core per gyro gives x1.25 the aggregate of the split layout' in text
+    assert 'spends x1.25 the CPU per loop sample (500 against 400 us' in text
+    one = {k: x for k, x in v.items() if 'split' not in k}     # no split run: nothing said
+    assert 'split layout' not in ' '.join(report._scale_finding(r, one))
