@@ -301,7 +301,10 @@ def core_scaling(cores: int, repeats: int = 3, scale: float = 1.0) -> float:
     cpus = sorted(os.sched_getaffinity(0))[:cores]
     if len(cpus) < 2:
         return 1.0
-    m = max(100, int(200_000 * scale))
+    # ten times the FP-rate run's length (about 20 ms at the bench's scale): a core of a
+    # shared VM changes speed from one run of a few ms to the next, and one short lucky
+    # run beside the other read as more than a whole core
+    m = max(100, int(2_000_000 * scale))
     _fp_throughput(10, 1.0)
     before = os.sched_getaffinity(0)
 
