@@ -223,6 +223,9 @@ def _method(r: Results) -> List[str]:
         'end), and so do the tuned ping-pongs (`--spin batch`) they are held against; the '
         'composed graph and the in-process ping-pong run one event per `spin_once` call (the '
         'composed runner drains its in-process link after each), the default ping-pong too.',
+        '- The graph is held against the tuned ping-pong run just before it and again just '
+        'after it, on the same core (the mean of the two; the row "after / before" says how far '
+        'the machine moved between them): a core of this shared VM changes speed over seconds.',
         f'- Sizes: ping-pongs measured for {s.pingpong_s} s after {s.pingpong_warmup} round '
         f'trips; graph {s.graph_duration_s} s simulated '
         f'({int(s.graph_duration_s * 1214_000):,} samples), composed {s.composed_duration_s} s, '

@@ -58,6 +58,22 @@ def memory_run_samples(sizes: Sizes, graph_rates: List[float]) -> Tuple[int, flo
     return int(min(sizes.memory_samples, max(2000, 0.9 * rate * sizes.memory_budget_s))), rate
 
 
+def hold_against_bracket(v: Dict[str, float], after: float) -> None:
+    """
+    Hold the graph against the tuned ping-pong run just before it and just after it.
+
+    A core of a shared VM changes speed over seconds: one ping-pong timed
+    before the graph alone put the round's ratio anywhere in 0.77..1.10
+    (BENCHMARKS.md of 64baf83) while the graph itself moved by 5 %.  The
+    mean of the two bracketing runs moves with the machine as the graph
+    does, and their ratio says how much it moved.
+    """
+    before = v['pingpong_tuned']
+    v['pingpong_tuned_after'] = after
+    v['pingpong_tuned_after/before'] = after / before
+    v['graph/pingpong_tuned'] = v['graph'] / (0.5 * (before + after))
+
+
 class BenchRun:
     """Measures the cases of one run into a :class:`Results`."""
 
@@ -79,7 +95,8 @@ class BenchRun:
         return self.results.sizes
 
     def _pingpongs(self, v: Dict[str, float], logs: str) -> None:
-        for name in ('tuned', 'default', 'tuned_objects'):
+        # the tuned one last: the graph that follows is held against it (and its re-run after)
+        for name in ('default', 'tuned_objects', 'tuned'):
             v[f'pingpong_{name}'], v[f'pingpong_{name}_cpu_us'] = run_pingpong(
                 name, self.sizes, logs)
             self.say(f'  ping-pong {name}: {fmt(v[f"pingpong_{name}"])} round trips/s, '
@@ -97,6 +114,10 @@ class BenchRun:
         self.say(f'  four-process graph: {fmt(v["graph"])} samples/s')
         for name in ('tuned', 'tuned_objects', 'default'):
             v[f'graph/pingpong_{name}'] = v['graph'] / v[f'pingpong_{name}']
+        if 'pingpong_tuned' in v:
+            after, _ = run_pingpong('tuned', self.sizes, os.path.join(logs, 'after_graph'))
+            hold_against_bracket(v, after)
+            self.say(f'  ping-pong tuned after the graph: {fmt(after)} round trips/s')
 
     def _composed(self, v: Dict[str, float], logs: str) -> None:
         s, ncpu = self.sizes, self.results.ncpu

@@ -490,3 +490,15 @@ def test_the_scale_case_says_what_a_core_per_gyro_gave_against_the_split_layout(
     assert 'spends x1.25 the CPU per loop sample (500 against 400 us' in text
     one = {k: x for k, x in v.items() if 'split' not in k}     # no split run: nothing said
     assert 'split layout' not in ' '.join(report._scale_finding(r, one))
+
+
+def test_the_graph_is_held_against_the_mean_of_the_tuned_ping_pongs_around_it():
+    from mems_gyro_bench.session import hold_against_bracket
+    v = {'graph': 3300.0, 'pingpong_tuned': 4300.0, 'graph/pingpong_tuned': 3300.0 / 4300.0}
+    hold_against_bracket(v, 3100.0)             # the machine slowed down during the graph
+    assert v['graph/pingpong_tuned'] == pytest.approx(3300.0 / 3700.0)
+    assert v['pingpong_tuned_after/before'] == pytest.approx(3100.0 / 4300.0)
+    assert v['pingpong_tuned'] == 4300.0 and v['pingpong_tuned_after'] == 3100.0
+    rows = {row[1]: row for row in table.table_rows(_results([v], cases=('graph',)))}
+    assert rows['graph / tuned ping-pong (the mean of its runs just before and just after '
+                'the graph)'][2] == '0.892'
