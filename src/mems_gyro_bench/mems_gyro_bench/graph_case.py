@@ -129,8 +129,8 @@ def loop_cpus(gyro: int, ncpu: int, gyros: int = 1,
     ``gyro % ncpu``.  Once there are as many gyros as cores, a split layout
     puts processes of two gyros on every core, and a core that switches
     between different gyros' processes pays for it on every wake-up (case 6
-    measures both layouts at K = ncpu: about a quarter more CPU per loop
-    sample split); 'auto' keeps each gyro whole from there.
+    measures both layouts at K = ncpu, side by side); 'auto' keeps each
+    gyro whole from there.
     """
     if layout not in LAYOUTS:
         raise ValueError(f'layout {layout!r}: one of {", ".join(LAYOUTS)}')
