@@ -121,7 +121,7 @@ def run_one(v: Dict[str, float], key: str, params: str, duration_s: float, log_d
     """One run of K gyros: its figures into ``v`` under ``key`` (``scale_2``, ``scale_split``)."""
     from .stats import med
     g, kinds, switches = run_scaled(params, duration_s, log_dir, k, ncpu, layout)
-    commands.setdefault(key.replace('scale_', 'scale').replace('split', f'{k} split'), g.commands)
+    commands.setdefault(f'scale{k}' + (f' {layout}' if layout != 'auto' else ''), g.commands)
     n = sum(p.samples for p in g.plants)
     v[key] = g.rate
     v[f'{key}_per_gyro'] = med([p.rate for p in g.plants])

@@ -62,11 +62,11 @@ def hold_against_bracket(v: Dict[str, float], after: float) -> None:
     """
     Hold the graph against the tuned ping-pong run just before it and just after it.
 
-    A core of a shared VM changes speed over seconds: one ping-pong timed
-    before the graph alone put the round's ratio anywhere in 0.77..1.10
-    (BENCHMARKS.md of 64baf83) while the graph itself moved by 5 %.  The
-    mean of the two bracketing runs moves with the machine as the graph
-    does, and their ratio says how much it moved.
+    A core of a shared VM changes speed over seconds, so a ping-pong timed
+    only before the graph, with other cases between, moved the round's
+    ratio more than the graph itself moved.  The mean of the two
+    bracketing runs moves with the machine as the graph does, and their
+    ratio says how much it moved.
     """
     before = v['pingpong_tuned']
     v['pingpong_tuned_after'] = after
@@ -112,12 +112,11 @@ class BenchRun:
         v['graph_cores_busy'] = g.cores_busy
         v['graph_cpu_us_per_sample'] = g.cpu_us_per_sample
         self.say(f'  four-process graph: {fmt(v["graph"])} samples/s')
-        for name in ('tuned', 'tuned_objects', 'default'):
+        for name in ('tuned_objects', 'default'):
             v[f'graph/pingpong_{name}'] = v['graph'] / v[f'pingpong_{name}']
-        if 'pingpong_tuned' in v:
-            after, _ = run_pingpong('tuned', self.sizes, os.path.join(logs, 'after_graph'))
-            hold_against_bracket(v, after)
-            self.say(f'  ping-pong tuned after the graph: {fmt(after)} round trips/s')
+        after, _ = run_pingpong('tuned', self.sizes, os.path.join(logs, 'after_graph'))
+        hold_against_bracket(v, after)
+        self.say(f'  ping-pong tuned after the graph: {fmt(after)} round trips/s')
 
     def _composed(self, v: Dict[str, float], logs: str) -> None:
         s, ncpu = self.sizes, self.results.ncpu

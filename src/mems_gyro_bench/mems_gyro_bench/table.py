@@ -161,11 +161,6 @@ SCALE_ROWS = (
 #: rows after case 6 (gyro_sensor, the baseline)
 LATER_ROWS = (
     ('6 scale', 'scale_4/scale_2', 'K=4 aggregate / K=2'),
-    ('6 scale', 'scale_split',
-     'K={n} again, each gyro split as one gyro runs (its loop pair on one core, its helpers on '
-     'the other), aggregate [samples/s]'),
-    ('6 scale', 'scale_split_cpu_us_per_sample', 'K={n} split: CPU time per loop sample [us]'),
-    ('6 scale', 'scale_split_cpu_us_per_switch', 'K={n} split: CPU time per context switch [us]'),
     ('6 scale', 'scale_whole/split', 'K={n}: a core per gyro / split, aggregate'),
     ('6 scale', 'scale_split_cpu/whole_cpu',
      'K={n}: split / a core per gyro, CPU per loop sample'),
@@ -191,10 +186,12 @@ def table_rows(r: Results, extra_rows=()) -> List[Row]:
     for case, key, what in ROWS:
         if key in s:
             rows.append(_row(s, case, key, what.format(**fill)))
+    # K = ncpu's second run, split as one gyro runs (scale_split_*), after the K of each row
+    ks = [(k, k) for k in r.sizes.scale_ks] + [('split', f'{r.ncpu} split')]
     for key, what in SCALE_ROWS:
-        for k in r.sizes.scale_ks:
+        for k, shown in ks:
             if key.format(k=k) in s:
-                rows.append(_row(s, '6 scale', key.format(k=k), what.format(k=k, **fill)))
+                rows.append(_row(s, '6 scale', key.format(k=k), what.format(k=shown, **fill)))
     for case, key, what in tuple(LATER_ROWS) + CASE_ROWS + tuple(extra_rows):
         if key in s:
             rows.append(_row(s, case, key, what.format(**fill)))

@@ -392,8 +392,9 @@ def test_core_scaling_times_each_cpu_alone_then_all_at_once_each_thread_pinned(m
     assert kernel_limits.core_scaling(1) == 1.0
 
 
-def test_core_scaling_does_not_read_a_machine_that_speeds_up_as_more_than_its_cores(monkeypatch):
-    """Alone runs before and after the one beside: a steady speed-up cancels, not above 2."""
+def test_core_scaling_reads_a_machine_changing_speed_at_its_speed_around_the_run_beside(
+        monkeypatch):
+    """Alone runs before and after the one beside: a steady change of speed cancels out."""
     from mems_gyro_bench import kernel_limits
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip('one CPU: nothing runs at once')
@@ -480,11 +481,13 @@ def test_the_scale_case_says_what_a_core_per_gyro_gave_against_the_split_layout(
     scale_case.measure(v, 'p.yaml', 0.01, (1, 2, 4), '/tmp/none', 2, commands, say=lambda _: 0)
     assert runs == [(1, 'auto'), (2, 'auto'), (4, 'auto'), (2, 'split')]
     assert sorted(commands) == ['scale1', 'scale2', 'scale2 split', 'scale4']
+    assert commands['scale2 split'] == ['cmd split']
     assert v['scale_whole/split'] == pytest.approx(500.0 / 400.0)
     assert v['scale_split_cpu/whole_cpu'] == pytest.approx(1.25)
     r = _results([v, v], cases=('scale',))
     rows = {row[1]: row for row in table.table_rows(r)}
     assert rows['K=2: a core per gyro / split, aggregate'][2] == '1.25'
+    assert rows['K=2 split, CPU time per loop sample [us]'][2] == '500'   # SCALE_ROWS' own
     text = ' '.join(report._scale_finding(r, r.medians()))
     assert 'At K = 2, a core per gyro gives x1.25 the aggregate of the split layout' in text
     assert 'spends x1.25 the CPU per loop sample (500 against 400 us' in text
