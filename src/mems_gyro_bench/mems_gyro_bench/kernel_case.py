@@ -64,8 +64,12 @@ class KernelBench:
         cfg = load_config(params, overrides={'noise.enabled': True})
         self.design = build_design(cfg)
         self.triad = member_designs(cfg.with_values({'sensor.axes': 3}))
+        # the same gyro and triad without noise: what the draws cost them, side by side
+        quiet = cfg.with_values({'noise.enabled': False})
+        self.quiet = build_design(quiet)
+        self.quiet_triad = member_designs(quiet.with_values({'sensor.axes': 3}))
         self.lanes = fast_engine.LaneArrays([self.design])
-        for designs in ([self.design], self.triad):
+        for designs in ([self.design], self.triad, [self.quiet], self.quiet_triad):
             self._advance(designs, 256)      # compile (or load numba's cache) before timing
 
     @staticmethod
@@ -133,6 +137,16 @@ class KernelBench:
         v['triad_of_bound'] = lim['chain_ns_per_sample'] / v['triad_ns']
         v['triad/single'] = v['triad_ns'] / v['single_ns']
         v['triad_cpu/single_cpu'] = v['triad_cpu_ns'] / v['single_cpu_ns']
+        v['single_quiet_ns'] = self.stream_ns([self.quiet], n)[0]
+        v['triad_quiet_ns'] = self.stream_ns(self.quiet_triad, n)[0]
+        v['single_quiet/latency_bound'] = v['single_quiet_ns'] / lim['chain_ns_per_sample']
+        v['triad_quiet/single_quiet'] = v['triad_quiet_ns'] / v['single_quiet_ns']
+        # what the noise adds to a sample, against its draws at the rate the kernel draws them
+        for key, members in (('single', 1), ('triad', len(self.triad))):
+            v[f'{key}_noise_ns'] = v[f'{key}_ns'] - v[f'{key}_quiet_ns']
+            v[f'{key}_draws_ns'] = (members * lim['normals_per_gyro_sample']
+                                    * lim['normal_ns_1_lanes' if members == 1
+                                          else 'normal_ns_64_lanes'])
 
 
 def _single_note(m: Dict[str, float]) -> str:
@@ -152,8 +166,22 @@ def _single_note(m: Dict[str, float]) -> str:
                  'sample are work the bound does not count, off the loop-carried chain and not '
                  "overlapped with it (the lane buffer's loads and stores, the per-block add-on "
                  "and output decimation, LoopStream's chunk set-up): the kernel's code, not "
-                 'the machine, bounds it.')
-    return text
+                 'the machine, bounds it. ')
+    if 'single_quiet_ns' in m:
+        text += _noise_split(m['single_quiet_ns'], m['single_noise_ns'], m['single_draws_ns'],
+                             f' ({m["single_quiet/latency_bound"]:.2f} x the latency bound)')
+        text += '.'
+    return text.rstrip()
+
+
+def _noise_split(quiet_ns: float, noise_ns: float, draws_ns: float, aside: str = '') -> str:
+    """Say what the noise adds to a sample, against its draws at the kernel's rate of drawing."""
+    overlap = 1.0 - noise_ns / draws_ns if draws_ns > 0 else 0.0
+    hidden = (f'{overlap:.0%} of the draws overlap the rest of the sample' if overlap > 0.05
+              else 'the draws do not overlap the rest of the sample')
+    return (f'Without noise the sample takes {quiet_ns:.1f} ns{aside}; the noise adds '
+            f'{noise_ns:.1f} ns, against {draws_ns:.1f} ns of draws at the rate the kernel draws '
+            f'them, so {hidden}')
 
 
 def findings(m: Dict[str, float], ncpu: int, load: str = '') -> List[str]:
@@ -163,9 +191,20 @@ def findings(m: Dict[str, float], ncpu: int, load: str = '') -> List[str]:
                              or m.get('single_cpu/latency_bound', 0.0) > 1.5):
         notes.append(_single_note(m))
     if 'triad_ns' in m and (m['triad/single'] > 2.0 or m['triad_cpu/single_cpu'] > 2.0):
-        notes.append(f'Triad: {m["triad/single"]:.2f} x one gyro per sample in wall time, '
-                     f'{m["triad_cpu/single_cpu"]:.2f} x in CPU time; its three chains do not '
-                     'interleave within the lane loop.')
+        text = (f'Triad: {m["triad/single"]:.2f} x one gyro per sample in wall time, '
+                f'{m["triad_cpu/single_cpu"]:.2f} x in CPU time. ')
+        if 'triad_quiet_ns' in m:
+            quiet = m['triad_quiet/single_quiet']
+            text += (_noise_split(m['triad_quiet_ns'], m['triad_noise_ns'], m['triad_draws_ns'],
+                                  f' ({quiet:.2f} x one gyro without noise: its three chains '
+                                  + ('interleave)' if quiet <= 2.0 else 'do not interleave)'))
+                     + ' (the lane loop draws every lane before it computes). The draws are '
+                     'work per member, not a chain: three members draw three times the '
+                     f'normals, and the noise alone is {m["triad_noise_ns"] / m["single_ns"]:.2f} '
+                     "x one gyro's whole sample.")
+        else:
+            text += 'Its three chains do not interleave within the lane loop.'
+        notes.append(text)
     bound = m.get('limit_throughput_bound_gyro_samples_per_s')
     if bound and 'ensemble_fast_gyro_samples_per_s' in m:
         fast, one = m['ensemble_fast_gyro_samples_per_s'], m['ensemble_fast_1thread']

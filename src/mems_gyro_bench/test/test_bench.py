@@ -64,6 +64,8 @@ def test_bench_quick_writes_every_section(tmp_path):
                    'gyro_sensor, one axis, imu/data_raw at 200 Hz: real-time factor',
                    'gyro_sensor, triad, imu/data_raw at 1000 Hz: messages received / published',
                    'python -m mems_gyro_bench.imu_counter --expect',
+                   'triad / one gyro, both without noise',
+                   'one gyro: what the noise adds to a sample [ns]',
                    'python -m mems_gyro_bench --quick --full --quiet --out BENCHMARKS.md'):
         assert needle in text, needle
     # the table printed on stdout has the target column

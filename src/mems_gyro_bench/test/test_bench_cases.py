@@ -414,6 +414,32 @@ def test_core_scaling_reads_a_machine_changing_speed_at_its_speed_around_the_run
     assert kernel_limits.core_scaling(2, repeats=3) == pytest.approx(2.0)
 
 
+def test_the_kernel_findings_split_each_sample_into_its_noise_and_the_rest():
+    from mems_gyro_bench import kernel_case
+    m = {'limit_chain_ns_per_sample': 10.0, 'limit_chain_ops_per_sample': 13.0,
+         'limit_add_latency_ns': 0.7, 'limit_mul_latency_ns': 1.0,
+         'limit_normal_ns_1_lanes': 3.0, 'limit_normals_per_gyro_sample': 3.0,
+         'single_ns': 24.0, 'single_cpu_ns': 24.0, 'single/latency_bound': 2.4,
+         'single_cpu/latency_bound': 2.4, 'triad_ns': 54.0, 'triad_cpu_ns': 54.0,
+         'triad/single': 2.25, 'triad_cpu/single_cpu': 2.25,
+         'single_quiet_ns': 17.0, 'single_quiet/latency_bound': 1.7, 'single_noise_ns': 7.0,
+         'single_draws_ns': 9.0, 'triad_quiet_ns': 26.0, 'triad_quiet/single_quiet': 26 / 17,
+         'triad_noise_ns': 28.0, 'triad_draws_ns': 27.0}
+    single, triad = kernel_case.findings(m, 2)
+    assert ('Without noise the sample takes 17.0 ns (1.70 x the latency bound); the noise adds '
+            '7.0 ns, against 9.0 ns of draws at the rate the kernel draws them, so 22% of the '
+            'draws overlap the rest of the sample.') in single
+    assert '(1.53 x one gyro without noise: its three chains interleave)' in triad
+    assert 'the draws do not overlap the rest of the sample' in triad
+    assert "the noise alone is 1.17 x one gyro's whole sample" in triad
+    m['triad_quiet/single_quiet'] = 2.2
+    assert 'its three chains do not interleave' in kernel_case.findings(m, 2)[1]
+    # a report of a run before the quiet figures keeps its old sentence
+    old = {k: v for k, v in m.items() if 'quiet' not in k and 'noise' not in k
+           and 'draws' not in k}
+    assert 'do not interleave within the lane loop' in kernel_case.findings(old, 2)[1]
+
+
 def test_the_ensemble_threads_are_held_against_what_the_cores_gave_at_once():
     from mems_gyro_bench import kernel_case
     m = {'limit_throughput_bound_gyro_samples_per_s': 1.3e8,
