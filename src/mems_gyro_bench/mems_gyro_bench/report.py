@@ -154,7 +154,19 @@ def findings(r: Results) -> List[str]:
     old = r.extra.get('baseline', {}).get('label', 'the baseline')
     notes += (kernel_case.findings(m, r.ncpu, load) + sensor_case.findings(m, load)
               + baseline_case.findings(m, old))
-    return notes + _cpu_finding(m) + _scale_finding(r, m) + _memory_finding(r)
+    return (notes + _cpu_finding(m) + _scale_finding(r, m) + _memory_finding(r)
+            + _retry_finding(r))
+
+
+def _retry_finding(r: Results) -> List[str]:
+    """Say which cases failed once and ran again (BenchRun._attempt), and how they failed."""
+    retries = r.extra.get('retries', [])
+    if not retries:
+        return []
+    runs = '; '.join(f'round {x["round"]}, {x["case"]}: {x["error"]}' for x in retries)
+    return [f"Retried once (the figures are the second run's): {runs}. A failed run's logs "
+            "stay in its round's log folder, the second run's in `retry/` below it; "
+            "RELIABILITY.md's row 83 is the start-up fault known to do this."]
 
 
 def _header(r: Results) -> List[str]:

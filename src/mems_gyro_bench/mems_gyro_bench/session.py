@@ -213,6 +213,25 @@ class BenchRun:
                  f'{v["baseline_graph/old"]:.3f}, kernel {v["baseline_fast/old"]:.3f}, plain '
                  f'{v["baseline_plain/old"]:.3f}')
 
+    def _attempt(self, r: int, case: str, logs: str, run: Callable[[str], None]) -> None:
+        """
+        Run a case that starts processes; if it fails, run it once more and keep the failure.
+
+        One process start in many can die of a fault outside this code (RELIABILITY.md
+        row 83: a segfault in a Fast DDS thread while a participant starts), and a bench run
+        that stopped there lost every round before it.  A second failure is no such chance and
+        stops the run; the first is kept in ``extra['retries']``, and the report says so.
+        The retry logs to ``retry/`` beside the failed run's logs, which stay for reading.
+        """
+        try:
+            run(logs)
+        except RuntimeError as e:
+            first = (str(e).splitlines() or [type(e).__name__])[0][:300]
+            self.results.extra.setdefault('retries', []).append(
+                {'round': r + 1, 'case': case, 'error': first})
+            self.say(f'  {case} failed ({first}); running it once more')
+            run(os.path.join(logs, 'retry'))
+
     def run_round(self, r: int, eng: Optional[EngineBench], ens: Optional[EnsembleBench],
                   kb: Optional[KernelBench] = None, sb: Optional[SensorBench] = None,
                   bb: Optional[BaselineBench] = None) -> Dict[str, float]:
@@ -222,21 +241,21 @@ class BenchRun:
         if kb is not None:
             self._kernel(v, kb)
         if sb is not None:
-            self._sensor(v, sb, logs, kb)
+            self._attempt(r, 'sensor', logs, lambda d: self._sensor(v, sb, d, kb))
         if 'pingpong' in self.cases or 'graph' in self.cases:
-            self._pingpongs(v, logs)
+            self._attempt(r, 'pingpong', logs, lambda d: self._pingpongs(v, d))
         if 'graph' in self.cases:
-            self._graph(v, logs)
+            self._attempt(r, 'graph', logs, lambda d: self._graph(v, d))
         if 'record' in self.cases:
-            self._record(v, logs)
+            self._attempt(r, 'record', logs, lambda d: self._record(v, d))
         if 'composed' in self.cases:
-            self._composed(v, logs)
+            self._attempt(r, 'composed', logs, lambda d: self._composed(v, d))
         if eng is not None:
             self._engine(v, eng)
         if ens is not None:
             self._ensemble(v, ens)
         if 'scale' in self.cases:
-            self._scale(v, logs)
+            self._attempt(r, 'scale', logs, lambda d: self._scale(v, d))
         if bb is not None:
             self._baseline(v, bb, r, logs)
         return v

@@ -531,3 +531,40 @@ def test_the_graph_is_held_against_the_mean_of_the_tuned_ping_pongs_around_it():
     rows = {row[1]: row for row in table.table_rows(_results([v], cases=('graph',)))}
     assert rows['graph / tuned ping-pong (the mean of its runs just before and just after '
                 'the graph)'][2] == '0.892'
+
+
+def test_a_case_whose_process_dies_runs_once_more_and_the_report_says_so(tmp_path, monkeypatch):
+    from mems_gyro_bench import report, scale_case, session
+    calls = []
+
+    def measure(v, params, duration_s, ks, logs, ncpu, commands, say):
+        calls.append(logs)
+        if len(calls) == 1:
+            v['scale_1'] = 1.0     # a figure of the failed run, which the second must replace
+            raise RuntimeError("graph processes failed or timed out: {'g0.plant': -11}\n"
+                               'g0.plant: Fatal Python error: Segmentation fault')
+        v['scale_1'] = 3000.0
+
+    monkeypatch.setattr(scale_case, 'measure', measure)
+    run = session.BenchRun('p.yaml', 'p.yaml', config.QUICK, str(tmp_path), ['scale'], [],
+                           say=lambda text: None)
+    v = run.run_round(0, None, None)
+    assert v['scale_1'] == 3000.0
+    assert calls == [str(tmp_path / 'round0'), str(tmp_path / 'round0' / 'retry')]
+    assert run.results.extra['retries'] == [
+        {'round': 1, 'case': 'scale',
+         'error': "graph processes failed or timed out: {'g0.plant': -11}"}]
+    run.results.rounds.append(v)
+    (note,) = [n for n in report.findings(run.results) if n.startswith('Retried once')]
+    assert "round 1, scale: graph processes failed or timed out: {'g0.plant': -11}" in note
+    # a case that fails again is no chance start-up fault: the run stops
+    calls.clear()
+
+    def always_fails(v, params, duration_s, ks, logs, ncpu, commands, say):
+        calls.append(logs)
+        raise RuntimeError('graph processes failed or timed out: {}')
+
+    monkeypatch.setattr(scale_case, 'measure', always_fails)
+    with pytest.raises(RuntimeError, match='timed out'):
+        run.run_round(1, None, None)
+    assert len(calls) == 2 and len(run.results.extra['retries']) == 2
