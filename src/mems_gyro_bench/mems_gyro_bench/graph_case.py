@@ -20,7 +20,7 @@ Graph rates are the plant's: its loop samples over the wall time between its
 ``done:`` line (after the last sample), from the ROS log stamps of the two
 lines; with K gyros, all plants' samples over the span from the first start
 to the last end. The CPU time of every process of the graph is sampled
-meanwhile (:func:`mems_gyro_bench.procfs.sample_cpu`).
+meanwhile, process by process (:func:`mems_gyro_bench.procfs.sample_by_process`).
 """
 
 from __future__ import annotations
@@ -34,8 +34,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 from mems_gyro_testing import GRAPH_NODES, ProcessGroup, ros_args, ros_env, Sandbox
 
 from .config import display_path, sandbox
-from .procfs import sample_cpu
-from .stats import cpu_over
+from .procfs import by_kind, cpu_by_process, sample_by_process
 
 _STARTED = re.compile(r'\[(\d+\.\d+)\] \[([^\]]+)\]: started:')
 _DONE = re.compile(r'\[(\d+\.\d+)\] \[([^\]]+)\]: done: (\d+) samples in ([\d.]+) s wall')
@@ -83,6 +82,7 @@ class GraphResult:
     processes: List[Tuple[str, int]] = field(default_factory=list)  # (name, pid)
     commands: List[str] = field(default_factory=list)
     cpu_s: float = float('nan')   # CPU seconds of all the graph's processes over the loop span
+    cpu_by_kind: Dict[str, float] = field(default_factory=dict)   # the same per node kind
     hung_at_exit: List[str] = field(default_factory=list)   # ran every sample, did not exit
 
     @property
@@ -197,7 +197,7 @@ def run_graph(params: str, duration_s: float, log_dir: str, k: int = 1, composed
             cmds = start_gyros(graph, box, params, overrides, k, composed, ncpu, namespaced,
                                base_env)
             limit = timeout_s or (120.0 + 1.3e6 * duration_s * k / 300.0)
-            series = sample_cpu(graph.processes, lambda: not graph.running(), limit)
+            series = sample_by_process(graph.processes, lambda: not graph.running(), limit)
             bad = {n: c for n, c in graph.poll().items() if c != 0}
             # a node that logged the end of its run ('done: N samples') but has not exited by
             # the limit hung in its teardown (end-of-run acknowledgements, DDS shutdown): its
@@ -216,8 +216,10 @@ def run_graph(params: str, duration_s: float, log_dir: str, k: int = 1, composed
                 raise RuntimeError(f'expected {k} plant "done" lines, found {len(plants)}')
             res = GraphResult(plants, [(p.name, p.pid) for p in graph.processes], cmds)
             res.hung_at_exit = hung
-            res.cpu_s = cpu_over(series, min(p.started for p in plants),
+            per = cpu_by_process(series['cpu'], min(p.started for p in plants),
                                  max(p.done for p in plants))
+            res.cpu_by_kind = by_kind(per)
+            res.cpu_s = sum(res.cpu_by_kind.values()) if res.cpu_by_kind else float('nan')
             return res
         finally:
             graph.stop_all()

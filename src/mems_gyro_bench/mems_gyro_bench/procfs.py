@@ -30,6 +30,8 @@ import subprocess
 import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
+from .stats import cpu_over
+
 _CLK_TCK = os.sysconf('SC_CLK_TCK') if hasattr(os, 'sysconf') else 100
 
 #: Distributions whose versions the report gives.
@@ -103,6 +105,51 @@ def sample_cpu(processes: Sequence, until: Callable[[], bool], limit_s: float,
         series.append((time.time(), sum(last.values())))
         time.sleep(period_s)
     return series
+
+
+Series = Dict[str, List[Tuple[float, float]]]
+
+
+def sample_by_process(processes: Sequence, until: Callable[[], bool], limit_s: float,
+                      period_s: float = 0.2) -> Dict[str, Series]:
+    """
+    Sample each process until ``until()``: {'cpu' | 'voluntary' | 'involuntary': series}.
+
+    Each series is {name: [(time.time(), value)]}: CPU seconds, and the
+    context switches of all its threads (a switch is what more gyros on the
+    same cores add per loop sample, besides the work itself).
+    """
+    series: Dict[str, Series] = {key: {p.name: [] for p in processes}
+                                 for key in ('cpu', 'voluntary', 'involuntary')}
+    end = time.monotonic() + limit_s
+    while not until() and time.monotonic() < end:
+        for p in processes:
+            if not p.is_running():
+                continue
+            c, sw = cpu_seconds(p.pid), context_switches(p.pid)
+            now = time.time()
+            if c is not None:
+                series['cpu'][p.name].append((now, c))
+            if sw is not None:
+                series['voluntary'][p.name].append((now, float(sw[0])))
+                series['involuntary'][p.name].append((now, float(sw[1])))
+        time.sleep(period_s)
+    return series
+
+
+def cpu_by_process(series: Series, t0: float, t1: float) -> Dict[str, float]:
+    """CPU seconds of each process between t0 and t1 (nan: too few samples inside)."""
+    return {n: cpu_over(s, t0, t1) for n, s in series.items()}
+
+
+def by_kind(per_process: Dict[str, float]) -> Dict[str, float]:
+    """Sum ``{'g1.plant': s, ...}`` over the gyros: ``{'plant': s, ...}``."""
+    out: Dict[str, float] = {}
+    for name, s in per_process.items():
+        kind = name.rsplit('.', 1)[-1]
+        if s == s:
+            out[kind] = out.get(kind, 0.0) + s
+    return out
 
 
 def loadavg() -> str:

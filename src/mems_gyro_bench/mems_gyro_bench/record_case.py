@@ -41,7 +41,7 @@ from mems_gyro_testing import ProcessGroup
 
 from .config import display_path, sandbox
 from .graph_case import GraphResult, loop_cpus, plant_runs, run_graph, start_gyros
-from .scale_case import sample_by_process
+from .procfs import sample_by_process
 from .stats import cpu_over, fmt
 
 #: Topics with one message per loop sample (the bag is complete when each holds them all).

@@ -49,7 +49,18 @@ def _cpu_finding(m: Dict[str, float]) -> List[str]:
         'critical path, plus rate_input every 12 samples, /clock, u_C and the compensation once '
         f"per drive cycle) against the ping-pong's {pp:.0f} us for its two. The loop pair shares "
         f'one core and the graph keeps {m.get("graph_cores_busy", float("nan")):.2f} cores busy: '
-        'this CPU time, not waiting, bounds the four-process figure.']
+        'this CPU time, not waiting, bounds the four-process figure.' + _pair_sentence(m)]
+
+
+def _pair_sentence(m: Dict[str, float]) -> str:
+    pair, work = m.get('graph_pair_cpu_us_per_sample'), m.get('graph_pair_cpu/pingpong_tuned_cpu')
+    if not (pair and work):
+        return ''
+    held = m.get('graph/pingpong_tuned', float('nan'))
+    return (f' The loop pair alone used {pair:.0f} us per loop sample on its core, {work:.2f} x '
+            "the tuned ping-pong's CPU per round trip: with one loop sample per round trip, "
+            f'both on one core, that bounds graph / tuned ping-pong near 1 / {work:.2f} = '
+            f'{1 / work:.2f} (measured {held:.2f}).')
 
 
 def _scale_finding(r: Results, m: Dict[str, float]) -> List[str]:

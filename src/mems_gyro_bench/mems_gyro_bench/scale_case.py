@@ -27,59 +27,14 @@ fair on 2 cores, where K = 4 is 16 processes).
 from __future__ import annotations
 
 import os
-import time
-from typing import Callable, Dict, List, Sequence, Tuple
+from typing import Dict, List, Sequence, Tuple
 
 from mems_gyro_testing import GRAPH_NODES, ProcessGroup
 
 from .config import sandbox
 from .graph_case import GraphResult, plant_runs, start_gyros
-from .procfs import context_switches, cpu_seconds
-from .stats import cpu_over, fmt
-
-Series = Dict[str, List[Tuple[float, float]]]
-
-
-def sample_by_process(processes: Sequence, until: Callable[[], bool], limit_s: float,
-                      period_s: float = 0.2) -> Dict[str, Series]:
-    """
-    Sample each process until ``until()``: {'cpu' | 'voluntary' | 'involuntary': series}.
-
-    Each series is {name: [(time.time(), value)]}: CPU seconds, and the
-    context switches of all its threads (a switch is what more gyros on the
-    same cores add per loop sample, besides the work itself).
-    """
-    series: Dict[str, Series] = {key: {p.name: [] for p in processes}
-                                 for key in ('cpu', 'voluntary', 'involuntary')}
-    end = time.monotonic() + limit_s
-    while not until() and time.monotonic() < end:
-        for p in processes:
-            if not p.is_running():
-                continue
-            c, sw = cpu_seconds(p.pid), context_switches(p.pid)
-            now = time.time()
-            if c is not None:
-                series['cpu'][p.name].append((now, c))
-            if sw is not None:
-                series['voluntary'][p.name].append((now, float(sw[0])))
-                series['involuntary'][p.name].append((now, float(sw[1])))
-        time.sleep(period_s)
-    return series
-
-
-def cpu_by_process(series: Series, t0: float, t1: float) -> Dict[str, float]:
-    """CPU seconds of each process between t0 and t1 (nan: too few samples inside)."""
-    return {n: cpu_over(s, t0, t1) for n, s in series.items()}
-
-
-def by_kind(per_process: Dict[str, float]) -> Dict[str, float]:
-    """Sum ``{'g1.plant': s, ...}`` over the gyros: ``{'plant': s, ...}``."""
-    out: Dict[str, float] = {}
-    for name, s in per_process.items():
-        kind = name.rsplit('.', 1)[-1]
-        if s == s:
-            out[kind] = out.get(kind, 0.0) + s
-    return out
+from .procfs import by_kind, cpu_by_process, sample_by_process
+from .stats import fmt
 
 
 def run_scaled(params: str, duration_s: float, log_dir: str, k: int, ncpu: int = 2,

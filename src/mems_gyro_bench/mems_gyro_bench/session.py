@@ -114,8 +114,16 @@ class BenchRun:
         self.say(f'  four-process graph: {fmt(v["graph"])} samples/s')
         for name in ('tuned_objects', 'default'):
             v[f'graph/pingpong_{name}'] = v['graph'] / v[f'pingpong_{name}']
-        after, _ = run_pingpong('tuned', self.sizes, os.path.join(logs, 'after_graph'))
+        after, after_cpu_us = run_pingpong('tuned', self.sizes, os.path.join(logs, 'after_graph'))
         hold_against_bracket(v, after)
+        # the loop pair's work per loop sample against the ping-pong's per round trip, on the
+        # same core: how much more than one round trip a loop sample asks of that core
+        pair = [g.cpu_by_kind.get(kind) for kind in ('plant', 'force_balance')]
+        if None not in pair:
+            n = g.plants[0].samples
+            v['graph_pair_cpu_us_per_sample'] = 1e6 * sum(pair) / n
+            v['graph_pair_cpu/pingpong_tuned_cpu'] = v['graph_pair_cpu_us_per_sample'] / (
+                0.5 * (v['pingpong_tuned_cpu_us'] + after_cpu_us))
         self.say(f'  ping-pong tuned after the graph: {fmt(after)} round trips/s')
 
     def _composed(self, v: Dict[str, float], logs: str) -> None:

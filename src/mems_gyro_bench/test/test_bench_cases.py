@@ -568,3 +568,17 @@ def test_a_case_whose_process_dies_runs_once_more_and_the_report_says_so(tmp_pat
     with pytest.raises(RuntimeError, match='timed out'):
         run.run_round(1, None, None)
     assert len(calls) == 2 and len(run.results.extra['retries']) == 2
+
+
+def test_the_cpu_finding_holds_the_loop_pair_against_the_ping_pong_on_its_core():
+    from mems_gyro_bench import report
+    m = {'graph_cpu_us_per_sample': 160.0, 'pingpong_tuned_cpu_us': 108.0,
+         'composed_cpu_us_per_sample': 40.0, 'graph_cores_busy': 1.16,
+         'graph/pingpong_tuned': 0.79, 'graph_pair_cpu_us_per_sample': 135.0,
+         'graph_pair_cpu/pingpong_tuned_cpu': 1.25}
+    (note,) = report._cpu_finding(m)
+    assert ('The loop pair alone used 135 us per loop sample on its core, 1.25 x the tuned '
+            "ping-pong's CPU per round trip") in note
+    assert 'bounds graph / tuned ping-pong near 1 / 1.25 = 0.80 (measured 0.79).' in note
+    del m['graph_pair_cpu_us_per_sample']
+    assert 'The loop pair alone' not in report._cpu_finding(m)[0]
