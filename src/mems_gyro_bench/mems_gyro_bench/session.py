@@ -229,7 +229,8 @@ class BenchRun:
         row 83: a segfault in a Fast DDS thread while a participant starts), and a bench run
         that stopped there lost every round before it.  A second failure is no such chance and
         stops the run; the first is kept in ``extra['retries']``, and the report says so.
-        The retry logs to ``retry/`` beside the failed run's logs, which stay for reading.
+        The retry logs to ``retry/`` in the round's log folder, where the failed run's logs
+        stay for reading.
         """
         try:
             run(logs)

@@ -29,6 +29,7 @@ from rclpy.task import Future
 
 from . import ros_params
 from .dds_profile import use_node_profile
+from .type_support import load_type_supports
 
 EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -238,6 +239,7 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
         print(f'[FATAL] environment error: {exc}', file=sys.stderr)
         return EXIT_CONFIG
     ros_params.COMMAND_LINE = args
+    load_type_supports()    # before any participant's threads run (RELIABILITY.md row 83)
     try:
         rclpy.init(args=args)
     except RCLError as exc:      # rcl could not parse the --ros-args (a params file, a rule)

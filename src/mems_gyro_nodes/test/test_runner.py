@@ -14,6 +14,7 @@
 
 """spin_nodes: one event at a time while a node polls its start, then back to back to its end."""
 
+import json
 import os
 import signal
 import subprocess
@@ -155,3 +156,38 @@ def test_a_node_run_by_hand_that_segfaults_names_its_python_stack():
     assert res.returncode == -signal.SIGSEGV, res.stderr
     assert 'Fatal Python error: Segmentation fault' in res.stderr
     assert 'build_that_crashes' in res.stderr and 'runner.py' in res.stderr
+
+
+def test_every_imported_interface_has_its_type_support_before_the_first_node():
+    """A fresh process: what run() loads before rclpy.init, and that nothing is left to load."""
+    code = ('from mems_gyro_nodes import force_balance_node  # noqa: F401 (its messages)\n'
+            'from mems_gyro_nodes.type_support import _interface_classes, load_type_supports\n'
+            'from geometry_msgs.msg import WrenchStamped\n'
+            'from rcl_interfaces.msg import ParameterEvent\n'
+            'from rcl_interfaces.srv import GetParameters\n'
+            'from service_msgs.msg import ServiceEventInfo\n'
+            'before = [c._TYPE_SUPPORT is None for c in (WrenchStamped, ParameterEvent)]\n'
+            'n = load_type_supports()\n'
+            'left = [c.__name__ for c in _interface_classes() if c._TYPE_SUPPORT is None]\n'
+            'after = [c._TYPE_SUPPORT is not None for c in (WrenchStamped, ParameterEvent, '
+            'GetParameters, ServiceEventInfo)]\n'
+            'import json\n'
+            'print(json.dumps([before, n, left, after, load_type_supports()]))\n')
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120, cwd=os.getcwd())
+    assert res.returncode == 0, res.stderr
+    before, n, left, after, again = json.loads(res.stdout.strip().splitlines()[-1])
+    assert before == [True, True]       # nothing had loaded them: the test sees the loading
+    assert n > 20 and left == [] and after == [True, True, True, True] and again == 0
+
+
+def test_run_loads_the_type_supports_before_rclpy_init(monkeypatch):
+    calls = []
+    monkeypatch.setattr(runner, 'load_type_supports', lambda: calls.append('load'))
+
+    def init(args=None):
+        calls.append('init')
+        raise runner.RCLError('stop here')
+    monkeypatch.setattr(runner.rclpy, 'init', init)
+    assert runner.run(lambda: [], ['node']) == runner.EXIT_CONFIG
+    assert calls == ['load', 'init']
