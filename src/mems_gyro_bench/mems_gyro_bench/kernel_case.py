@@ -198,7 +198,7 @@ def findings(m: Dict[str, float], ncpu: int, load: str = '') -> List[str]:
             text += (_noise_split(m['triad_quiet_ns'], m['triad_noise_ns'], m['triad_draws_ns'],
                                   f' ({quiet:.2f} x one gyro without noise: its three chains '
                                   + ('interleave)' if quiet <= 2.0 else 'do not interleave)'))
-                     + ' (the lane loop draws every lane before it computes). The draws are '
+                     + '. The draws are '
                      'work per member, not a chain: three members draw three times the '
                      f'normals, and the noise alone is {m["triad_noise_ns"] / m["single_ns"]:.2f} '
                      "x one gyro's whole sample.")
