@@ -29,10 +29,12 @@ from dataclasses import dataclass, field
 import re
 import shlex
 import sys
+import time
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from mems_gyro_testing import GRAPH_NODES, ProcessGroup, ros_args, ros_env, Sandbox
 
+from . import native_stacks
 from .config import display_path, sandbox
 from .procfs import by_kind, cpu_by_process, sample_by_process
 
@@ -194,6 +196,7 @@ def run_graph(params: str, duration_s: float, log_dir: str, k: int = 1, composed
     with sandbox() as box:
         graph = ProcessGroup(log_dir)
         try:
+            started = time.time()     # a core dumped after this is the run's
             cmds = start_gyros(graph, box, params, overrides, k, composed, ncpu, namespaced,
                                base_env)
             limit = timeout_s or (120.0 + 1.3e6 * duration_s * k / 300.0)
@@ -209,8 +212,9 @@ def run_graph(params: str, duration_s: float, log_dir: str, k: int = 1, composed
                 print(f'bench: {name} ran all its samples but had not exited {limit:.0f} s after '
                       'the start; stopped (its run counted)', file=sys.stderr)
             if bad:
-                raise RuntimeError(f'graph processes failed or timed out: {bad}\n'
-                                   + graph.report())
+                raise RuntimeError(
+                    native_stacks.failure('graph processes', bad, started, log_dir) + '\n'
+                    + graph.report())
             plants = plant_runs('\n'.join(p.log_text() for p in graph.processes))
             if len(plants) != k:
                 raise RuntimeError(f'expected {k} plant "done" lines, found {len(plants)}')

@@ -34,11 +34,13 @@ import os
 import re
 import shutil
 import signal
+import time
 from typing import Dict, List, Optional, Tuple
 
 from mems_gyro_core import topics
 from mems_gyro_testing import ProcessGroup
 
+from . import native_stacks
 from .config import display_path, sandbox
 from .graph_case import GraphResult, loop_cpus, plant_runs, run_graph, start_gyros
 from .procfs import sample_by_process
@@ -91,6 +93,7 @@ def run_recorded(params: str, duration_s: float, log_dir: str, ncpu: int = 2,
                 raise RuntimeError('the recorder did not start\n' + graph.report())
             if rec_cpu is not None:
                 pin_threads(rec.pid, {rec_cpu})
+            started = time.time()     # a core dumped after this is the run's
             cmds = start_gyros(graph, box, params, overrides, 1, False, ncpu, False)
             nodes = [p for p in graph.processes if p is not rec]
             limit = 120.0 + 1.3e6 * duration_s / 100.0
@@ -98,8 +101,9 @@ def run_recorded(params: str, duration_s: float, log_dir: str, ncpu: int = 2,
                                        lambda: not any(p.is_running() for p in nodes), limit)
             bad = {p.name: p.returncode for p in nodes if p.returncode != 0}
             if bad:
-                raise RuntimeError(f'recorded graph failed or timed out: {bad}\n'
-                                   + graph.report())
+                raise RuntimeError(
+                    native_stacks.failure('recorded graph', bad, started, log_dir) + '\n'
+                    + graph.report())
             rec.send_signal(signal.SIGINT)
             r = rec.wait(120)
             if r.returncode != 0:

@@ -234,7 +234,12 @@ def _method(r: Results) -> List[str]:
         "plants' samples over the span from the first start to the last end.",
         '- Each case runs in its own `ROS_DOMAIN_ID` (leased in 80..99), '
         '`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`, Fast DDS; the /dev/shm files it created are '
-        'removed afterwards.',
+        'removed afterwards.'
+        + (' A case that fails runs once more (the findings say which); a process that dies '
+           "of a signal leaves a core, from which gdb writes every thread's native stack into "
+           "the case's log folder (the error names the file), and the core is deleted."
+           if r.extra.get('core_dumps') else
+           ' A case that fails runs once more (the findings say which).'),
         '- Pinning (`MEMS_GYRO_CPUS` per process, read by the node runner, which pins every '
         "thread of the process, the DDS listener threads too): one gyro's loop pair (plant, "
         'force_balance) on one core, its adaptive_addon and scenario on the other; K gyros, as '

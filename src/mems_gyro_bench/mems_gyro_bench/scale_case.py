@@ -27,10 +27,12 @@ fair on 2 cores, where K = 4 is 16 processes).
 from __future__ import annotations
 
 import os
+import time
 from typing import Dict, List, Sequence, Tuple
 
 from mems_gyro_testing import GRAPH_NODES, ProcessGroup
 
+from . import native_stacks
 from .config import sandbox
 from .graph_case import GraphResult, plant_runs, start_gyros
 from .procfs import by_kind, cpu_by_process, sample_by_process
@@ -49,14 +51,16 @@ def run_scaled(params: str, duration_s: float, log_dir: str, k: int, ncpu: int =
     with sandbox() as box:
         graph = ProcessGroup(log_dir)
         try:
+            started = time.time()     # a core dumped after this is the run's
             cmds = start_gyros(graph, box, params, overrides, k, False, ncpu, True,
                                layout=layout)
             limit = 120.0 + 1.3e6 * duration_s * k / 300.0
             series = sample_by_process(graph.processes, lambda: not graph.running(), limit)
             bad = {n: c for n, c in graph.poll().items() if c != 0}
             if bad:
-                raise RuntimeError(f'graph processes failed or timed out: {bad}\n'
-                                   + graph.report())
+                raise RuntimeError(
+                    native_stacks.failure('graph processes', bad, started, log_dir) + '\n'
+                    + graph.report())
             plants = plant_runs('\n'.join(p.log_text() for p in graph.processes))
             if len(plants) != k:
                 raise RuntimeError(f'expected {k} plant "done" lines, found {len(plants)}')

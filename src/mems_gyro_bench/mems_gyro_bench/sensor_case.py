@@ -56,10 +56,12 @@ import json
 import os
 import re
 import sys
+import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from mems_gyro_testing import ProcessGroup, ros_args, ros_env
 
+from . import native_stacks
 from .config import display_path, sandbox
 from .graph_case import command_text
 from .procfs import sample_cpu
@@ -202,6 +204,7 @@ def run_sensor(params: str, axes: int, rate_hz: int, duration_s: float,
     with sandbox() as box:
         group = ProcessGroup(log_dir)
         try:
+            started = time.time()     # a core dumped after this is the run's
             consumer = group.start_process(consumer_argv(expect, rate_hz),
                                            env=ros_env(box.domain_id), name='imu_counter')
             node = group.start_node('gyro_sensor', args=ros_args(params, ov),
@@ -213,9 +216,10 @@ def run_sensor(params: str, axes: int, rate_hz: int, duration_s: float,
             node_rc = node.wait(timeout=60.0).returncode
             lines = [ln for ln in result.stdout.splitlines() if ln.startswith('{')]
             if node_rc != 0 or not lines:
-                raise RuntimeError(f'gyro_sensor run ({axes} axes, {rate_hz} Hz) failed '
-                                   f'(node rc {node_rc}, consumer rc {result.returncode}):\n'
-                                   + group.report())
+                raise RuntimeError(native_stacks.failure(
+                    f'gyro_sensor run ({axes} axes, {rate_hz} Hz)',
+                    {'gyro_sensor': node_rc, 'imu_counter': result.returncode}, started,
+                    log_dir) + '\n' + group.report())
             tally = json.loads(lines[-1])
             log = node.log_text()
             m = _LOOP_HZ.search(log)

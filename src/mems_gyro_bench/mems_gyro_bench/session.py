@@ -27,7 +27,7 @@ import os
 import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
-from . import record_case, scale_case
+from . import native_stacks, record_case, scale_case
 from .baseline import Tree
 from .baseline_case import BaselineBench
 from .config import Sizes
@@ -298,6 +298,8 @@ class BenchRun:
         """Every round, then the profiles and the memory run; the results."""
         s, extra = self.sizes, self.results.extra
         extra['load_start'] = loadavg()
+        # a process that dies of a signal leaves a core, read into its case's native stacks
+        extra['core_dumps'] = native_stacks.allow_core_dumps()
         wants_engine = 'engine' in self.cases or 'ensemble' in self.cases
         eng = EngineBench(self.params, s) if wants_engine else None
         ens = None
