@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 import re
 import shlex
 import sys
-import time
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from mems_gyro_testing import GRAPH_NODES, ProcessGroup, ros_args, ros_env, Sandbox
@@ -196,7 +195,6 @@ def run_graph(params: str, duration_s: float, log_dir: str, k: int = 1, composed
     with sandbox() as box:
         graph = ProcessGroup(log_dir)
         try:
-            started = time.time()     # a core dumped after this is the run's
             cmds = start_gyros(graph, box, params, overrides, k, composed, ncpu, namespaced,
                                base_env)
             limit = timeout_s or (120.0 + 1.3e6 * duration_s * k / 300.0)
@@ -213,7 +211,7 @@ def run_graph(params: str, duration_s: float, log_dir: str, k: int = 1, composed
                       'the start; stopped (its run counted)', file=sys.stderr)
             if bad:
                 raise RuntimeError(
-                    native_stacks.failure('graph processes', bad, started, log_dir) + '\n'
+                    native_stacks.failure('graph processes', bad, graph) + '\n'
                     + graph.report())
             plants = plant_runs('\n'.join(p.log_text() for p in graph.processes))
             if len(plants) != k:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import glob
 import os
+import re
 import resource
 import shutil
 import subprocess
@@ -63,12 +64,18 @@ def allow_core_dumps() -> bool:
     return True
 
 
+#: the names a plain ``core_pattern`` gives (``core``, ``core.<pid>``): nothing else is read or
+#: deleted, whatever else in the working directory starts with "core"
+_CORE_NAME = re.compile(r'core(\.\d+)?')
+
+
 def new_cores(since: float, where: Optional[str] = None) -> List[str]:
     """Core files in ``where`` (the working directory) written at or after ``since``."""
     found = []
     for path in glob.glob(os.path.join(where or os.getcwd(), 'core*')):
         try:
-            if os.path.isfile(path) and os.path.getmtime(path) >= since:
+            if (_CORE_NAME.fullmatch(os.path.basename(path)) and os.path.isfile(path)
+                    and os.path.getmtime(path) >= since):
                 found.append(path)
         except OSError:     # pragma: no cover - removed meanwhile
             continue
@@ -99,8 +106,8 @@ def save_stacks(codes: dict, since: float, log_dir: str,
             res = subprocess.run([gdb, '-batch', '-nx', '-ex', 'thread apply all bt', exe, core],
                                  capture_output=True, text=True, timeout=GDB_TIMEOUT_S)
             text = res.stdout + res.stderr
-        except subprocess.TimeoutExpired as exc:   # pragma: no cover - a huge core
-            text = f'gdb timed out after {exc.timeout} s'
+        except (OSError, subprocess.TimeoutExpired) as exc:  # pragma: no cover - the run's
+            text = f'gdb could not read {core}: {exc}'     # own error must still be raised
         finally:
             os.remove(core)
         os.makedirs(log_dir, exist_ok=True)
@@ -110,8 +117,13 @@ def save_stacks(codes: dict, since: float, log_dir: str,
     return written
 
 
-def failure(what: str, codes: dict, since: float, log_dir: str) -> str:
-    """Word a failed run's error: its exit codes, and where its native stacks are."""
-    stacks = save_stacks(codes, since, log_dir)
+def failure(what: str, codes: dict, group) -> str:
+    """
+    Word a failed run's error: its exit codes, and where its native stacks are.
+
+    ``group`` is the run's ProcessGroup: a core written since it was made is
+    the run's, and the stacks go to its log folder.
+    """
+    stacks = save_stacks(codes, group.created, str(group.log_dir))
     where = f' (native stacks: {", ".join(os.path.relpath(p) for p in stacks)})' if stacks else ''
     return f'{what} failed or timed out: {codes}{where}'

@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import time
 from typing import List, Optional, Tuple
 
 from mems_gyro_testing import ProcessGroup
@@ -56,7 +55,6 @@ def run_pingpong(variant: str, sizes: Sizes, log_dir: str) -> Tuple[float, float
     with sandbox() as box:
         group = ProcessGroup(os.path.join(log_dir, f'pingpong_{variant}'), box.env())
         try:
-            started = time.time()     # a core dumped after this is the run's
             if not inproc:
                 group.start_process([sys.executable, '-m', PINGPONG_MODULE,
                                      *pingpong_args(variant, 'pong', sizes)], name='pong')
@@ -69,9 +67,9 @@ def run_pingpong(variant: str, sizes: Sizes, log_dir: str) -> Tuple[float, float
             if ping.is_running():
                 raise RuntimeError(f'ping-pong {variant} timed out\n{group.report()}')
             if ping.returncode != 0:
-                raise RuntimeError(native_stacks.failure(
-                    f'ping-pong {variant}', group.poll(), started,
-                    os.path.join(log_dir, f'pingpong_{variant}')) + '\n' + group.report())
+                raise RuntimeError(
+                    native_stacks.failure(f'ping-pong {variant}', group.poll(), group) + '\n'
+                    + group.report())
             line = [ln for ln in ping.read_stdout().splitlines() if ln.startswith('{')][-1]
             res = json.loads(line)
             group.wait_all(15.0)

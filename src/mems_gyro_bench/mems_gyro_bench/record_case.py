@@ -34,7 +34,6 @@ import os
 import re
 import shutil
 import signal
-import time
 from typing import Dict, List, Optional, Tuple
 
 from mems_gyro_core import topics
@@ -93,7 +92,6 @@ def run_recorded(params: str, duration_s: float, log_dir: str, ncpu: int = 2,
                 raise RuntimeError('the recorder did not start\n' + graph.report())
             if rec_cpu is not None:
                 pin_threads(rec.pid, {rec_cpu})
-            started = time.time()     # a core dumped after this is the run's
             cmds = start_gyros(graph, box, params, overrides, 1, False, ncpu, False)
             nodes = [p for p in graph.processes if p is not rec]
             limit = 120.0 + 1.3e6 * duration_s / 100.0
@@ -102,7 +100,7 @@ def run_recorded(params: str, duration_s: float, log_dir: str, ncpu: int = 2,
             bad = {p.name: p.returncode for p in nodes if p.returncode != 0}
             if bad:
                 raise RuntimeError(
-                    native_stacks.failure('recorded graph', bad, started, log_dir) + '\n'
+                    native_stacks.failure('recorded graph', bad, graph) + '\n'
                     + graph.report())
             rec.send_signal(signal.SIGINT)
             r = rec.wait(120)

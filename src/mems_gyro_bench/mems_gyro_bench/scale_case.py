@@ -27,7 +27,6 @@ fair on 2 cores, where K = 4 is 16 processes).
 from __future__ import annotations
 
 import os
-import time
 from typing import Dict, List, Sequence, Tuple
 
 from mems_gyro_testing import GRAPH_NODES, ProcessGroup
@@ -51,7 +50,6 @@ def run_scaled(params: str, duration_s: float, log_dir: str, k: int, ncpu: int =
     with sandbox() as box:
         graph = ProcessGroup(log_dir)
         try:
-            started = time.time()     # a core dumped after this is the run's
             cmds = start_gyros(graph, box, params, overrides, k, False, ncpu, True,
                                layout=layout)
             limit = 120.0 + 1.3e6 * duration_s * k / 300.0
@@ -59,7 +57,7 @@ def run_scaled(params: str, duration_s: float, log_dir: str, k: int, ncpu: int =
             bad = {n: c for n, c in graph.poll().items() if c != 0}
             if bad:
                 raise RuntimeError(
-                    native_stacks.failure('graph processes', bad, started, log_dir) + '\n'
+                    native_stacks.failure('graph processes', bad, graph) + '\n'
                     + graph.report())
             plants = plant_runs('\n'.join(p.log_text() for p in graph.processes))
             if len(plants) != k:

@@ -56,7 +56,6 @@ import json
 import os
 import re
 import sys
-import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from mems_gyro_testing import ProcessGroup, ros_args, ros_env
@@ -204,7 +203,6 @@ def run_sensor(params: str, axes: int, rate_hz: int, duration_s: float,
     with sandbox() as box:
         group = ProcessGroup(log_dir)
         try:
-            started = time.time()     # a core dumped after this is the run's
             consumer = group.start_process(consumer_argv(expect, rate_hz),
                                            env=ros_env(box.domain_id), name='imu_counter')
             node = group.start_node('gyro_sensor', args=ros_args(params, ov),
@@ -216,10 +214,10 @@ def run_sensor(params: str, axes: int, rate_hz: int, duration_s: float,
             node_rc = node.wait(timeout=60.0).returncode
             lines = [ln for ln in result.stdout.splitlines() if ln.startswith('{')]
             if node_rc != 0 or not lines:
-                raise RuntimeError(native_stacks.failure(
-                    f'gyro_sensor run ({axes} axes, {rate_hz} Hz)',
-                    {'gyro_sensor': node_rc, 'imu_counter': result.returncode}, started,
-                    log_dir) + '\n' + group.report())
+                codes = {'gyro_sensor': node_rc, 'imu_counter': result.returncode}
+                raise RuntimeError(
+                    native_stacks.failure(f'gyro_sensor run ({axes} axes, {rate_hz} Hz)', codes,
+                                          group) + '\n' + group.report())
             tally = json.loads(lines[-1])
             log = node.log_text()
             m = _LOOP_HZ.search(log)

@@ -55,9 +55,9 @@ from sensor_msgs.msg import Imu, Temperature
 
 from .messages import qos_profile
 from .ros_params import declare_gyro_parameters
-from .runner import EXIT_CONFIG, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, make_executor, pin_cpu
+from .runner import (EXIT_CONFIG, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, init_ros,
+                     make_executor, pin_cpu)
 from .sensor_wire import decode_angular, ImuCodec
-from .type_support import load_type_supports
 from .wire import unpack_clock
 
 #: motion sources: message type and default topic (the topic table's gyro_sensor rows)
@@ -390,8 +390,7 @@ def spin_sensor(node: GyroSensorNode, executor) -> int:
 
 
 def main(args=None) -> int:
-    load_type_supports()    # before any participant's threads run (RELIABILITY.md row 83)
-    rclpy.init(args=args)
+    init_ros(args)
     node = None
     try:
         try:

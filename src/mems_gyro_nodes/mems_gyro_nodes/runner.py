@@ -228,6 +228,12 @@ def pin_process(cpus) -> None:
             os.sched_setaffinity(tid, cpus)
 
 
+def init_ros(args: Optional[List[str]] = None) -> None:
+    """Start rclpy for a node process: every type support first, before any DDS thread runs."""
+    load_type_supports()    # RELIABILITY.md row 83 (mems_gyro_nodes.type_support)
+    rclpy.init(args=args)
+
+
 def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None) -> int:
     """Create the nodes (``build`` returns them), spin them, shut down; returns the exit code."""
     # a fatal signal (a segfault in rcl or DDS) prints the Python stacks instead of nothing
@@ -239,9 +245,8 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
         print(f'[FATAL] environment error: {exc}', file=sys.stderr)
         return EXIT_CONFIG
     ros_params.COMMAND_LINE = args
-    load_type_supports()    # before any participant's threads run (RELIABILITY.md row 83)
     try:
-        rclpy.init(args=args)
+        init_ros(args)
     except RCLError as exc:      # rcl could not parse the --ros-args (a params file, a rule)
         print(f'[FATAL] parameter error: {exc}', file=sys.stderr)
         return EXIT_CONFIG

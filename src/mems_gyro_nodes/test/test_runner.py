@@ -21,6 +21,7 @@ import subprocess
 import sys
 
 from mems_gyro_nodes import runner
+import pytest
 
 
 class FakeNode:
@@ -191,3 +192,13 @@ def test_run_loads_the_type_supports_before_rclpy_init(monkeypatch):
     monkeypatch.setattr(runner.rclpy, 'init', init)
     assert runner.run(lambda: [], ['node']) == runner.EXIT_CONFIG
     assert calls == ['load', 'init']
+
+
+def test_gyro_sensor_starts_rclpy_through_the_same_init(monkeypatch):
+    from mems_gyro_nodes import gyro_sensor_node
+
+    def init(args=None):
+        raise RuntimeError('init_ros called')
+    monkeypatch.setattr(gyro_sensor_node, 'init_ros', init)
+    with pytest.raises(RuntimeError, match='init_ros called'):
+        gyro_sensor_node.main([])

@@ -278,6 +278,7 @@ class ProcessGroup:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ if env is None else env)
         self.processes: List[NodeProcess] = []
+        self.created = time.time()    # anything its processes wrote is younger
 
     def start_process(self, argv: Sequence[str], env: Optional[Mapping[str, str]] = None,
                       name: Optional[str] = None, cwd: Optional[os.PathLike] = None,
