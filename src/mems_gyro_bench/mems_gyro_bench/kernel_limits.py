@@ -49,7 +49,7 @@ from typing import Dict, Tuple
 
 from mems_gyro_core import kernel, loop_math
 from mems_gyro_core.jit import jit_kernel
-from mems_gyro_core.normals import pcg64_states, standard_normal
+from mems_gyro_core.normals import pcg64_states
 import numpy as np
 
 _INLINED = ('_sos', '_measure', '_drift', '_advance', '_c_in', '_c_out', '_demod_in', '_a_in',
@@ -259,18 +259,9 @@ def _fp_throughput(n, seed):  # pragma: no cover - compiled
 
 @jit_kernel
 def _draw(n, st, out):  # pragma: no cover - compiled
-    """Three normals per lane and sample, as the kernel's noise loop draws them."""
+    """Three normals per lane and sample, drawn by the kernel's own noise loop."""
     for _ in range(n):
-        for m in range(st.shape[1]):
-            hi, lo, ih, il = st[0, m], st[1, m], st[2, m], st[3, m]
-            hi, lo, x0 = standard_normal(hi, lo, ih, il)
-            hi, lo, x1 = standard_normal(hi, lo, ih, il)
-            hi, lo, x2 = standard_normal(hi, lo, ih, il)
-            out[0, m] += x0
-            out[1, m] += x1
-            out[2, m] += x2
-            st[0, m] = hi
-            st[1, m] = lo
+        kernel._draw3(st, out, 0, st.shape[1])
 
 
 def _best(fn, repeats: int) -> float:

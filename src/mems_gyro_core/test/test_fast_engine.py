@@ -154,7 +154,7 @@ def test_loop_stream_equals_single_runs_of_each_axis(r1_cfg):
                                           err_msg=f'axis {m} {name}')
 
 
-@pytest.mark.parametrize('members,group', [(5, 64), (17, 16), (3, 2)])
+@pytest.mark.parametrize('members,group', [(5, 64), (17, 16), (3, 2), (40, 64)])
 def test_lane_widths_and_groups_do_not_change_a_member(r1_cfg, members, group):
     """Idle lanes (a width of 4, 16 or 64 lanes per call) and groups leave each member its own."""
     cfgs = [r1_cfg.with_values({'noise.seed': 20 + i, 'gyro.mode_mismatch': 1e-4 * i})

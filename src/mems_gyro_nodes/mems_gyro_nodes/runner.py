@@ -29,6 +29,7 @@ from rclpy.task import Future
 
 from . import ros_params
 from .dds_profile import use_node_profile
+from .teardown_watch import TeardownWatch
 from .type_support import load_type_supports
 
 EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -44,7 +45,8 @@ def make_executor(context=None):
 
 
 #: the longest the teardown after a run may take before the process dumps every thread's
-#: stack to stderr and exits 1 (executor shutdown 1 s, node and rclpy teardown) [s]
+#: stack to stderr and exits 1 (executor shutdown 1 s, node and rclpy teardown) [s]; the
+#: native stacks come before it, where gdb is installed (teardown_watch)
 TEARDOWN_LIMIT_S = 30.0
 #: wall time between two checks of the peers and the watchdogs [s]
 CHECK_PERIOD_S = 0.1
@@ -252,6 +254,7 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
         return EXIT_CONFIG
     nodes = []
     code = EXIT_FAILED
+    watch = TeardownWatch(TEARDOWN_LIMIT_S)
     try:
         try:
             nodes.extend(build())
@@ -263,8 +266,9 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
         try:
             code = spin_nodes(nodes, executor)
         finally:
-            # a teardown that hangs says where and ends, instead of holding its graph's run
-            faulthandler.dump_traceback_later(TEARDOWN_LIMIT_S, exit=True)
+            # a teardown that hangs says where (Python and native stacks) and ends, instead of
+            # holding its graph's run
+            watch.arm()
             for n in nodes:     # no executor callback may outlive the entities it serves
                 with contextlib.suppress(Exception):
                     executor.remove_node(n)
@@ -281,4 +285,4 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
                 n.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-        faulthandler.cancel_dump_traceback_later()
+        watch.cancel()
