@@ -56,8 +56,9 @@ from sensor_msgs.msg import Imu, Temperature
 from .messages import qos_profile
 from .ros_params import declare_gyro_parameters
 from .runner import (EXIT_CONFIG, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, init_ros,
-                     make_executor, pin_cpu)
+                     make_executor, pin_cpu, TEARDOWN_LIMIT_S)
 from .sensor_wire import decode_angular, ImuCodec
+from .teardown_watch import TeardownWatch
 from .wire import unpack_clock
 
 #: motion sources: message type and default topic (the topic table's gyro_sensor rows)
@@ -392,6 +393,7 @@ def spin_sensor(node: GyroSensorNode, executor) -> int:
 def main(args=None) -> int:
     init_ros(args)
     node = None
+    watch = TeardownWatch(TEARDOWN_LIMIT_S)    # as runner.run's nodes: a hung teardown ends
     try:
         try:
             node = GyroSensorNode()
@@ -403,6 +405,7 @@ def main(args=None) -> int:
         try:
             return spin_sensor(node, executor)
         finally:
+            watch.arm()
             executor.shutdown(timeout_sec=1.0)
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_INTERRUPTED
@@ -411,6 +414,7 @@ def main(args=None) -> int:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        watch.cancel()
 
 
 if __name__ == '__main__':

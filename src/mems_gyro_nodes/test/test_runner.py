@@ -202,3 +202,41 @@ def test_gyro_sensor_starts_rclpy_through_the_same_init(monkeypatch):
     monkeypatch.setattr(gyro_sensor_node, 'init_ros', init)
     with pytest.raises(RuntimeError, match='init_ros called'):
         gyro_sensor_node.main([])
+
+
+def test_gyro_sensor_limits_its_teardown_as_run_does(monkeypatch):
+    """Armed as the teardown begins, cancelled once rclpy is shut down (row 81)."""
+    from mems_gyro_nodes import gyro_sensor_node
+    calls = []
+
+    class Watch:
+
+        def __init__(self, limit_s):
+            calls.append(('watch', limit_s))
+
+        def arm(self):
+            calls.append('arm')
+
+        def cancel(self):
+            calls.append('cancel')
+
+    class Node:
+
+        def destroy_node(self):
+            calls.append('destroy_node')
+
+    class Executor:
+
+        def shutdown(self, timeout_sec=None):
+            calls.append('shutdown')
+    monkeypatch.setattr(gyro_sensor_node, 'TeardownWatch', Watch)
+    monkeypatch.setattr(gyro_sensor_node, 'init_ros', lambda args: None)
+    monkeypatch.setattr(gyro_sensor_node, 'GyroSensorNode', Node)
+    monkeypatch.setattr(gyro_sensor_node, 'pin_cpu', lambda nodes: None)
+    monkeypatch.setattr(gyro_sensor_node, 'make_executor', Executor)
+    monkeypatch.setattr(gyro_sensor_node, 'spin_sensor',
+                        lambda node, executor: gyro_sensor_node.EXIT_OK)
+    monkeypatch.setattr(gyro_sensor_node.rclpy, 'ok', lambda: False)
+    assert gyro_sensor_node.main([]) == gyro_sensor_node.EXIT_OK
+    assert calls == [('watch', runner.TEARDOWN_LIMIT_S), 'arm', 'shutdown', 'destroy_node',
+                     'cancel']
