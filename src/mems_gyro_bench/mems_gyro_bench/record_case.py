@@ -40,9 +40,9 @@ from mems_gyro_core import topics
 from mems_gyro_testing import ProcessGroup
 
 from . import native_stacks
-from .config import display_path, sandbox
+from .config import display_path, sandbox, TARGETS
 from .graph_case import GraphResult, loop_cpus, plant_runs, run_graph, start_gyros
-from .procfs import sample_by_process
+from .procfs import by_kind, sample_by_process
 from .stats import cpu_over, fmt
 
 #: Topics with one message per loop sample (the bag is complete when each holds them all).
@@ -142,6 +142,36 @@ def measure(v: Dict[str, float], params: str, duration_s: float, logs: str, ncpu
     v['recorded_cpu_us_per_sample'] = res.cpu_us_per_sample
     v['recorder_cpu_us_per_sample'] = 1e6 * extra['recorder_cpu_s'] / n
     v['recorded_messages_per_sample'] = extra['messages'] / n
+    # the loop pair's CPU while recorded, against the graph case's unrecorded pair (same round)
+    pair = by_kind(extra['cpu_s_by_process'])
+    if 'plant' in pair and 'force_balance' in pair:
+        v['recorded_pair_cpu_us_per_sample'] = 1e6 * (pair['plant'] + pair['force_balance']) / n
     say(f'  recorded graph: {fmt(res.rate)} samples/s = {v["recorded/graph"]:.2f} x unrecorded '
         f'({fmt(v["recorder_cpu_us_per_sample"])} us recorder CPU per sample)')
     return res.commands + [extra['command']]
+
+
+def findings(m: Dict[str, float]) -> List[str]:
+    """Say what bounds the recorded rate when it misses: the loop pair's CPU or the recorder."""
+    target = TARGETS['recorded/graph'][1]   # '>='
+    ratio = m.get('recorded/graph')
+    if ratio is None or ratio >= target:
+        return []
+    text = (f'Recording: {ratio:.3f} x the unrecorded rate. The recorder used '
+            f'{m["recorder_cpu_us_per_sample"]:.0f} us of CPU per loop sample, on the core of the '
+            "add-on and the scenario, not the loop pair's.")
+    rec, bare = m.get('recorded_pair_cpu_us_per_sample'), m.get('graph_pair_cpu_us_per_sample')
+    if rec and bare:
+        more = rec - bare
+        per_message = more / m['recorded_messages_per_sample']
+        text += (f' The loop pair used {rec:.0f} us per loop sample recorded, against {bare:.0f} '
+                 f'unrecorded (+{more:.0f} us, {per_message:.1f} us per recorded message). One '
+                 "loop sample is one round trip on the pair's core, so that bounds recorded / "
+                 f'unrecorded near {bare:.0f} / {rec:.0f} = {bare / rec:.2f}')
+        if bare / rec < target:
+            text += (': what recording costs the loop is the work the writers do for a second '
+                     'reader of each message (a second send, its acknowledgements), not the '
+                     'recorder.')
+        else:
+            text += '.'
+    return [text]

@@ -26,7 +26,7 @@ import os
 import time
 from typing import Dict, List, Sequence
 
-from . import baseline_case, kernel_case, sensor_case
+from . import baseline_case, kernel_case, record_case, sensor_case
 from .config import (ALL_CASES, display_path, FULL_ONLY_CASES, OPTIONAL_CASES,
                      PINGPONG_VARIANTS)
 from .pingpong_case import pingpong_commands
@@ -164,7 +164,7 @@ def findings(r: Results) -> List[str]:
     load = '; '.join(r.extra.get('load_rounds', [])) or '?'
     old = r.extra.get('baseline', {}).get('label', 'the baseline')
     notes += (kernel_case.findings(m, r.ncpu, load) + sensor_case.findings(m, load)
-              + baseline_case.findings(m, old))
+              + record_case.findings(m) + baseline_case.findings(m, old))
     return (notes + _cpu_finding(m) + _scale_finding(r, m) + _memory_finding(r)
             + _retry_finding(r))
 

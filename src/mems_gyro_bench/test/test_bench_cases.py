@@ -582,3 +582,23 @@ def test_the_cpu_finding_holds_the_loop_pair_against_the_ping_pong_on_its_core()
     assert 'bounds graph / tuned ping-pong near 1 / 1.25 = 0.80 (measured 0.79).' in note
     del m['graph_pair_cpu_us_per_sample']
     assert 'The loop pair alone' not in report._cpu_finding(m)[0]
+
+
+def test_the_recording_finding_names_the_loop_pairs_cpu_when_the_rate_misses():
+    from mems_gyro_bench import record_case
+    m = {'recorded/graph': 0.741, 'recorder_cpu_us_per_sample': 36.0,
+         'recorded_pair_cpu_us_per_sample': 122.0, 'graph_pair_cpu_us_per_sample': 90.0,
+         'recorded_messages_per_sample': 2.16}
+    (note,) = record_case.findings(m)
+    assert note.startswith('Recording: 0.741 x the unrecorded rate. The recorder used 36 us')
+    assert ('The loop pair used 122 us per loop sample recorded, against 90 unrecorded (+32 us, '
+            '14.8 us per recorded message)') in note
+    assert 'near 90 / 122 = 0.74: what recording costs the loop is the work the writers do' in note
+    # a pair that did not grow enough to explain the miss is not blamed
+    m['recorded_pair_cpu_us_per_sample'] = 100.0
+    assert note not in record_case.findings(m) and 'writers' not in record_case.findings(m)[0]
+    # without the pair's figure (a report of an earlier run), the recorder's sentence alone
+    del m['recorded_pair_cpu_us_per_sample']
+    assert 'loop pair used' not in record_case.findings(m)[0]
+    m['recorded/graph'] = 0.76
+    assert record_case.findings(m) == []
