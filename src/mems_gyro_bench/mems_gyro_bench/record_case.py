@@ -146,9 +146,14 @@ def measure(v: Dict[str, float], params: str, duration_s: float, logs: str, ncpu
     pair = by_kind(extra['cpu_s_by_process'])
     if 'plant' in pair and 'force_balance' in pair:
         v['recorded_pair_cpu_us_per_sample'] = 1e6 * (pair['plant'] + pair['force_balance']) / n
+    v['recorded_cores_busy'] = res.cores_busy
     say(f'  recorded graph: {fmt(res.rate)} samples/s = {v["recorded/graph"]:.2f} x unrecorded '
         f'({fmt(v["recorder_cpu_us_per_sample"])} us recorder CPU per sample)')
     return res.commands + [extra['command']]
+
+
+#: a recorded rate below this share of its loop pair's CPU bound waited, besides computing
+WAITED = 0.9
 
 
 def findings(m: Dict[str, float]) -> List[str]:
@@ -168,7 +173,13 @@ def findings(m: Dict[str, float]) -> List[str]:
                  f'unrecorded (+{more:.0f} us, {per_message:.1f} us per recorded message). One '
                  "loop sample is one round trip on the pair's core, so that bounds recorded / "
                  f'unrecorded near {bare:.0f} / {rec:.0f} = {bare / rec:.2f}')
-        if bare / rec < target:
+        busy = m.get('recorded_cores_busy')
+        if ratio < WAITED * bare / rec and busy:
+            text += (f', but it measured {ratio:.2f}, with the graph and the recorder keeping '
+                     f"{busy:.2f} cores busy: the loop also waited, the pair's core idle while "
+                     'the other one worked (the recorder, the add-on or the scenario), which no '
+                     'CPU figure here counts.')
+        elif bare / rec < target:
             text += (': what recording costs the loop is the work the writers do for a second '
                      'reader of each message (a second send, its acknowledgements), not the '
                      'recorder.')

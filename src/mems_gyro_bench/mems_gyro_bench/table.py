@@ -126,6 +126,7 @@ ROWS = (
     ('2 record', 'recorder_cpu_us_per_sample', 'the recorder alone: CPU per loop sample [us]'),
     ('2 record', 'recorded_pair_cpu_us_per_sample',
      'recorded: CPU time per loop sample, the loop pair (plant, force_balance) on its core [us]'),
+    ('2 record', 'recorded_cores_busy', 'recorded: cores kept busy (graph and recorder)'),
     ('2 record', 'recorded_messages_per_sample', 'messages recorded per loop sample'),
     ('3 composed', 'pingpong_inprocess', 'in-process ping-pong [round trips/s]'),
     ('3 composed', 'pingpong_inprocess_cpu_us',

@@ -594,8 +594,13 @@ def test_the_recording_finding_names_the_loop_pairs_cpu_when_the_rate_misses():
     assert ('The loop pair used 122 us per loop sample recorded, against 90 unrecorded (+32 us, '
             '14.8 us per recorded message)') in note
     assert 'near 90 / 122 = 0.74: what recording costs the loop is the work the writers do' in note
+    # a rate well below the pair's bound, the cores taking turns: the loop waited besides
+    m.update({'recorded/graph': 0.516, 'recorded_cores_busy': 1.03})
+    (waited,) = record_case.findings(m)
+    assert ('near 90 / 122 = 0.74, but it measured 0.52, with the graph and the recorder keeping '
+            '1.03 cores busy: the loop also waited') in waited and 'writers' not in waited
     # a pair that did not grow enough to explain the miss is not blamed
-    m['recorded_pair_cpu_us_per_sample'] = 100.0
+    m.update({'recorded/graph': 0.741, 'recorded_pair_cpu_us_per_sample': 100.0})
     assert note not in record_case.findings(m) and 'writers' not in record_case.findings(m)[0]
     # without the pair's figure (a report of an earlier run), the recorder's sentence alone
     del m['recorded_pair_cpu_us_per_sample']
