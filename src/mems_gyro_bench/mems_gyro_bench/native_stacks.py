@@ -37,6 +37,8 @@ import subprocess
 import sys
 from typing import List, Optional
 
+from mems_gyro_nodes.teardown_watch import GDB_ALL_STACKS
+
 #: the signals whose default action dumps core
 CORE_SIGNALS = (4, 6, 7, 8, 11)     # SIGILL, SIGABRT, SIGBUS, SIGFPE, SIGSEGV
 GDB_TIMEOUT_S = 120.0
@@ -103,7 +105,7 @@ def save_stacks(codes: dict, since: float, log_dir: str,
     for i, core in enumerate(new_cores(since)):
         out = os.path.join(log_dir, f'native-stack-{i}.txt')
         try:
-            res = subprocess.run([gdb, '-batch', '-nx', '-ex', 'thread apply all bt', exe, core],
+            res = subprocess.run([gdb, *GDB_ALL_STACKS, exe, core],
                                  capture_output=True, text=True, timeout=GDB_TIMEOUT_S)
             text = res.stdout + res.stderr
         except (OSError, subprocess.TimeoutExpired) as exc:  # pragma: no cover - the run's

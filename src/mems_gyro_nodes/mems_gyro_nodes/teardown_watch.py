@@ -40,10 +40,11 @@ from typing import Optional
 #: how long before the limit the native stacks are taken [s]: gdb attaches, reads the
 #: libraries' symbols and walks every thread (a few seconds), the process stopped meanwhile
 NATIVE_LEAD_S = 10.0
-
-
 #: how often the waiting child checks that its process is still there [s]
 POLL_S = 0.5
+#: gdb's arguments that print every thread's native stack and nothing else of its own (no
+#: init files, no banner, no auto-loaded scripts' warnings); the bench's cores use them too
+GDB_ALL_STACKS = ('-batch', '-nx', '-q', '-iex', 'set auto-load off', '-ex', 'thread apply all bt')
 
 
 def native_stack_command(pid: int, delay_s: float, gdb: str) -> str:
@@ -60,8 +61,7 @@ def native_stack_command(pid: int, delay_s: float, gdb: str) -> str:
     return (f'n={polls}; while [ $n -gt 0 ]; do sleep {POLL_S:g}; {alive} || exit 0; '
             f'n=$((n - 1)); done; echo "[teardown] still running after '
             f'{delay_s:g} s: the native stacks of process {pid} (gdb) follow" >&2; '
-            f'exec {shlex.quote(gdb)} -p {pid} -batch -nx -q -iex "set auto-load off" '
-            '-ex "thread apply all bt" >&2')
+            f'exec {shlex.join([gdb, "-p", str(pid), *GDB_ALL_STACKS])} >&2')
 
 
 class TeardownWatch:
