@@ -35,13 +35,17 @@ import shlex
 import shutil
 import signal
 import subprocess
-from typing import Optional
+import time
+from typing import List, Optional
 
 #: how long before the limit the native stacks are taken [s]: gdb attaches, reads the
 #: libraries' symbols and walks every thread (a few seconds), the process stopped meanwhile
 NATIVE_LEAD_S = 10.0
 #: how often the waiting child checks that its process is still there [s]
 POLL_S = 0.5
+#: how long cancel waits for the killed child's session to end [s]: SIGKILL is delivered,
+#: not carried out, when kill returns, and a loaded core may run the dying ``sleep`` late
+CANCEL_WAIT_S = 5.0
 #: gdb's arguments that print every thread's native stack and nothing else of its own (no
 #: init files, no banner, no auto-loaded scripts' warnings); the bench's cores use them too
 GDB_ALL_STACKS = ('-batch', '-nx', '-q', '-iex', 'set auto-load off', '-ex', 'thread apply all bt')
@@ -62,6 +66,28 @@ def native_stack_command(pid: int, delay_s: float, gdb: str) -> str:
             f'n=$((n - 1)); done; echo "[teardown] still running after '
             f'{delay_s:g} s: the native stacks of process {pid} (gdb) follow" >&2; '
             f'exec {shlex.join([gdb, "-p", str(pid), *GDB_ALL_STACKS])} >&2')
+
+
+def running_members(pgid: int) -> List[int]:
+    """
+    Give the processes of group ``pgid`` that still run: not gone, not zombies.
+
+    ``killpg(pgid, 0)`` cannot tell: it succeeds while an orphaned member
+    is a zombie that its new parent has yet to reap, and a zombie holds no
+    file and prints nothing.
+    """
+    members = []
+    for entry in os.scandir('/proc'):
+        if not entry.name.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry.name}/stat', 'rb') as stat:
+                fields = stat.read().rsplit(b')', 1)[1].split()
+        except (OSError, IndexError):   # gone while read
+            continue
+        if int(fields[2]) == pgid and fields[0] not in (b'Z', b'X'):
+            members.append(int(entry.name))
+    return members
 
 
 class TeardownWatch:
@@ -87,12 +113,21 @@ class TeardownWatch:
             self._child = None
 
     def cancel(self) -> None:
-        """End the limit and the child that would take the native stacks."""
+        """
+        End the limit and the child that would take the native stacks.
+
+        It returns once nothing of the child's session runs: the shell is
+        reaped here, and its ``sleep`` of the moment, killed with it but
+        reparented, is waited for until it is gone or a zombie.
+        """
         faulthandler.cancel_dump_traceback_later()
         child, self._child = self._child, None
         if child is None:
             return
         with contextlib.suppress(ProcessLookupError, PermissionError):
             os.killpg(child.pid, signal.SIGKILL)
+        deadline = time.monotonic() + CANCEL_WAIT_S
         with contextlib.suppress(subprocess.TimeoutExpired):
-            child.wait(timeout=5.0)
+            child.wait(timeout=CANCEL_WAIT_S)
+        while running_members(child.pid) and time.monotonic() < deadline:
+            time.sleep(0.005)

@@ -19,9 +19,10 @@ from pathlib import Path
 import shutil
 import subprocess
 import sys
+import time
 
 from mems_gyro_nodes import runner
-from mems_gyro_nodes.teardown_watch import TeardownWatch
+from mems_gyro_nodes.teardown_watch import running_members, TeardownWatch
 import pytest
 
 GDB = shutil.which('gdb')
@@ -60,22 +61,38 @@ def test_a_hung_teardown_prints_native_then_python_stacks_and_exits_1():
 
 
 def test_a_teardown_in_time_leaves_no_child_and_prints_nothing():
+    """A cancel returns with nothing of the child's session running, its ``sleep`` included."""
     code = ('import os, time\n'
-            'from mems_gyro_nodes.teardown_watch import TeardownWatch\n'
+            'from mems_gyro_nodes.teardown_watch import running_members, TeardownWatch\n'
             "w = TeardownWatch(3.0, native_lead_s=2.0, gdb='gdb')\n"
             'w.arm()\n'
             'child = w._child.pid\n'
+            'while len(running_members(child)) < 2:   # the shell and its first sleep\n'
+            '    time.sleep(0.01)\n'
             'w.cancel()\n'
-            'try:\n'
-            '    os.killpg(child, 0)\n'
-            "    print('alive')\n"
-            'except ProcessLookupError:\n'
-            "    print('gone')\n"
+            'print(running_members(child))\n'
             'time.sleep(4.0)   # past both limits: neither fires\n')
     res = _python(code)
     assert res.returncode == 0, res.stderr
-    assert res.stdout.strip() == 'gone'
+    assert res.stdout.strip() == '[]'
     assert res.stderr == ''
+
+
+def test_running_members_sees_a_group_and_not_its_zombies():
+    sleeper = subprocess.Popen(['sleep', '30'], start_new_session=True)
+    try:
+        assert running_members(sleeper.pid) == [sleeper.pid]
+        sleeper.kill()
+        for _ in range(500):      # killed, not reaped: a zombie, which does not run
+            if not running_members(sleeper.pid):
+                break
+            time.sleep(0.01)
+        assert running_members(sleeper.pid) == []
+        assert sleeper.poll() == -9    # it was a zombie until now: reaped only here
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    assert os.getpid() in running_members(os.getpgid(0))   # a running member is seen
 
 
 def test_a_process_that_dies_in_its_teardown_frees_its_stderr_at_once():
