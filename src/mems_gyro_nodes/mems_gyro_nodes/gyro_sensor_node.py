@@ -32,7 +32,6 @@ its real-time factor and publishes every output late rather than drop one.
 from __future__ import annotations
 
 import os
-import sys
 import time
 from typing import Optional
 
@@ -45,9 +44,7 @@ from mems_gyro_core.motion_input import REASONS
 from mems_gyro_core.params import ConfigError
 from mems_gyro_core.sensor_loop import SensorLoop
 from nav_msgs.msg import Odometry
-import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rosgraph_msgs.msg import Clock
@@ -55,10 +52,8 @@ from sensor_msgs.msg import Imu, Temperature
 
 from .messages import qos_profile
 from .ros_params import declare_gyro_parameters
-from .runner import (EXIT_CONFIG, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, init_ros,
-                     make_executor, pin_cpu, TEARDOWN_LIMIT_S)
+from .runner import EXIT_FAILED, EXIT_OK, run
 from .sensor_wire import decode_angular, ImuCodec
-from .teardown_watch import TeardownWatch
 from .wire import unpack_clock
 
 #: motion sources: message type and default topic (the topic table's gyro_sensor rows)
@@ -391,30 +386,9 @@ def spin_sensor(node: GyroSensorNode, executor) -> int:
 
 
 def main(args=None) -> int:
-    init_ros(args)
-    node = None
-    watch = TeardownWatch(TEARDOWN_LIMIT_S)    # as runner.run's nodes: a hung teardown ends
-    try:
-        try:
-            node = GyroSensorNode()
-        except ConfigError as exc:
-            print(f'[FATAL] parameter error: {exc}', file=sys.stderr)
-            return EXIT_CONFIG
-        pin_cpu([node])
-        executor = make_executor()
-        try:
-            return spin_sensor(node, executor)
-        finally:
-            watch.arm()
-            executor.shutdown(timeout_sec=1.0)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return EXIT_INTERRUPTED
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        watch.cancel()
+    """Run gyro_sensor as runner.run runs the graph's nodes, on the user's DDS set-up."""
+    return run(lambda: [GyroSensorNode()], args,
+               spin=lambda nodes, executor: spin_sensor(nodes[0], executor), node_profile=False)
 
 
 if __name__ == '__main__':

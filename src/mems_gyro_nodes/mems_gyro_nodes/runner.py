@@ -236,16 +236,30 @@ def init_ros(args: Optional[List[str]] = None) -> None:
     rclpy.init(args=args)
 
 
-def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None) -> int:
-    """Create the nodes (``build`` returns them), spin them, shut down; returns the exit code."""
+def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None,
+        spin: Optional[Callable[[Sequence[object], object], int]] = None,
+        node_profile: bool = True) -> int:
+    """
+    Create the nodes (``build`` returns them), spin them, shut down; returns the exit code.
+
+    ``spin(nodes, executor)`` pumps until the run ends: :func:`spin_nodes`
+    for the graph's nodes, gyro_sensor its own loop. ``node_profile``:
+    point Fast DDS at the graph's profile (:func:`use_node_profile`); a
+    sensor that other systems subscribe to keeps the user's DDS set-up.
+    Every node process ends here the same way: bad parameters exit 2 with
+    one line, a failure 1 naming the node, and a teardown that hangs says
+    where (Python and native stacks) and ends instead of holding its run.
+    """
+    spin = spin_nodes if spin is None else spin
     # a fatal signal (a segfault in rcl or DDS) prints the Python stacks instead of nothing
     if not faulthandler.is_enabled():
         faulthandler.enable()
-    try:
-        use_node_profile()
-    except ValueError as exc:    # MEMS_GYRO_DDS_TRANSPORT misspelt
-        print(f'[FATAL] environment error: {exc}', file=sys.stderr)
-        return EXIT_CONFIG
+    if node_profile:
+        try:
+            use_node_profile()
+        except ValueError as exc:    # MEMS_GYRO_DDS_TRANSPORT misspelt
+            print(f'[FATAL] environment error: {exc}', file=sys.stderr)
+            return EXIT_CONFIG
     ros_params.COMMAND_LINE = args
     try:
         init_ros(args)
@@ -253,7 +267,6 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
         print(f'[FATAL] parameter error: {exc}', file=sys.stderr)
         return EXIT_CONFIG
     nodes = []
-    code = EXIT_FAILED
     watch = TeardownWatch(TEARDOWN_LIMIT_S)
     try:
         try:
@@ -264,17 +277,15 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None)
         pin_cpu(nodes)
         executor = make_executor()
         try:
-            code = spin_nodes(nodes, executor)
+            code = spin(nodes, executor)
         finally:
-            # a teardown that hangs says where (Python and native stacks) and ends, instead of
-            # holding its graph's run
-            watch.arm()
+            watch.arm()     # RELIABILITY.md row 81
             for n in nodes:     # no executor callback may outlive the entities it serves
                 with contextlib.suppress(Exception):
                     executor.remove_node(n)
             executor.shutdown(timeout_sec=1.0)
         for n in nodes:
-            if n.failure:
+            if getattr(n, 'failure', None):
                 print(f'[FATAL] {n.get_name()}: {n.failure}', file=sys.stderr)
         return code
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -21,7 +21,6 @@ import subprocess
 import sys
 
 from mems_gyro_nodes import runner
-import pytest
 
 
 class FakeNode:
@@ -195,17 +194,17 @@ def test_run_loads_the_type_supports_before_rclpy_init(monkeypatch):
 
 
 def test_gyro_sensor_starts_rclpy_through_the_same_init(monkeypatch):
+    """A --ros-args that rcl cannot parse: one line and exit 2, as every graph node."""
     from mems_gyro_nodes import gyro_sensor_node
 
     def init(args=None):
-        raise RuntimeError('init_ros called')
-    monkeypatch.setattr(gyro_sensor_node, 'init_ros', init)
-    with pytest.raises(RuntimeError, match='init_ros called'):
-        gyro_sensor_node.main([])
+        raise runner.RCLError('could not parse the params file')
+    monkeypatch.setattr(runner.rclpy, 'init', init)
+    assert gyro_sensor_node.main(['gyro_sensor']) == runner.EXIT_CONFIG
 
 
-def test_gyro_sensor_limits_its_teardown_as_run_does(monkeypatch):
-    """Armed as the teardown begins, cancelled once rclpy is shut down (row 81)."""
+def test_gyro_sensor_runs_and_tears_down_as_the_graph_nodes_do(monkeypatch, capsys):
+    """runner.run's one teardown, on the user's DDS set-up; a failure named on stderr (row 81)."""
     from mems_gyro_nodes import gyro_sensor_node
     calls = []
 
@@ -221,22 +220,36 @@ def test_gyro_sensor_limits_its_teardown_as_run_does(monkeypatch):
             calls.append('cancel')
 
     class Node:
+        failure = 'imu/data_raw: a subscriber never acknowledged'
+
+        def get_name(self):
+            return 'gyro_sensor'
 
         def destroy_node(self):
             calls.append('destroy_node')
 
     class Executor:
 
+        def remove_node(self, node):
+            calls.append('remove_node')
+
         def shutdown(self, timeout_sec=None):
             calls.append('shutdown')
-    monkeypatch.setattr(gyro_sensor_node, 'TeardownWatch', Watch)
-    monkeypatch.setattr(gyro_sensor_node, 'init_ros', lambda args: None)
+
+    def spin_sensor(node, executor):
+        calls.append(('spin', type(node).__name__, type(executor).__name__))
+        return runner.EXIT_FAILED
+
+    monkeypatch.setattr(runner, 'TeardownWatch', Watch)
+    monkeypatch.setattr(runner, 'init_ros', lambda args: calls.append('init'))
+    monkeypatch.setattr(runner, 'use_node_profile', lambda: calls.append('node profile'))
+    monkeypatch.setattr(runner, 'pin_cpu', lambda nodes: None)
+    monkeypatch.setattr(runner, 'make_executor', Executor)
+    monkeypatch.setattr(runner.rclpy, 'ok', lambda: False)
     monkeypatch.setattr(gyro_sensor_node, 'GyroSensorNode', Node)
-    monkeypatch.setattr(gyro_sensor_node, 'pin_cpu', lambda nodes: None)
-    monkeypatch.setattr(gyro_sensor_node, 'make_executor', Executor)
-    monkeypatch.setattr(gyro_sensor_node, 'spin_sensor',
-                        lambda node, executor: gyro_sensor_node.EXIT_OK)
-    monkeypatch.setattr(gyro_sensor_node.rclpy, 'ok', lambda: False)
-    assert gyro_sensor_node.main([]) == gyro_sensor_node.EXIT_OK
-    assert calls == [('watch', runner.TEARDOWN_LIMIT_S), 'arm', 'shutdown', 'destroy_node',
-                     'cancel']
+    monkeypatch.setattr(gyro_sensor_node, 'spin_sensor', spin_sensor)
+    assert gyro_sensor_node.main([]) == runner.EXIT_FAILED
+    assert calls == ['init', ('watch', runner.TEARDOWN_LIMIT_S), ('spin', 'Node', 'Executor'),
+                     'arm', 'remove_node', 'shutdown', 'destroy_node', 'cancel']
+    assert capsys.readouterr().err == ('[FATAL] gyro_sensor: '
+                                       'imu/data_raw: a subscriber never acknowledged\n')
