@@ -29,12 +29,12 @@ from .launcher import (find_executable, GRAPH_NODES, NodeProcess, param_arg, par
                        ProcessGroup, ProcessResult, python_command, ros_args)
 from .probe import RclpyProbe
 from .sandbox import Sandbox
-from .shm import cleanup_shm, SHM_DIR, shm_files_of, shm_in_use, shm_snapshot
+from .shm import cleanup_shm, SHM_DIR, shm_files_of, shm_in_use, shm_owners, shm_snapshot
 
 __all__ = [
     'DomainLease', 'ENV_KEYS', 'lease_domain', 'ros_env', 'TEST_DOMAINS',
     'find_executable', 'GRAPH_NODES', 'NodeProcess', 'param_arg', 'params_file', 'ProcessGroup',
     'ProcessResult', 'python_command', 'ros_args',
     'RclpyProbe', 'Sandbox',
-    'cleanup_shm', 'SHM_DIR', 'shm_files_of', 'shm_in_use', 'shm_snapshot',
+    'cleanup_shm', 'SHM_DIR', 'shm_files_of', 'shm_in_use', 'shm_owners', 'shm_snapshot',
 ]

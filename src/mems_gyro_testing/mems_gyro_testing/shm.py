@@ -42,6 +42,12 @@ SHM_DIR = Path('/dev/shm')
 _SHM_RX = re.compile(r'^(sem\.)?(fastdds|fastrtps)_')
 
 
+def shared_port(name: str) -> bool:
+    """Whether a port file is every domain's (below 7400: ``fastdds_port7000``...), not one's."""
+    digits = name[len('fastdds_port'):]
+    return name.startswith('fastdds_port') and digits.isdigit() and int(digits) < 7400
+
+
 def shm_snapshot() -> set[str]:
     """Names of the Fast DDS files in /dev/shm now."""
     try:
@@ -74,13 +80,25 @@ def shm_files_of(pid: int) -> set[str]:
     return _names_of_pid(str(pid))
 
 
-def shm_in_use() -> set[str]:
-    """/dev/shm names mapped or held open by any live process."""
+def shm_in_use(ignore_pids: Iterable[int] = ()) -> set[str]:
+    """/dev/shm names mapped or held open by any live process (but ``ignore_pids``)."""
+    ignored = {str(p) for p in ignore_pids}
     used: set[str] = set()
     for pid in os.listdir('/proc'):
-        if pid.isdigit():
+        if pid.isdigit() and pid not in ignored:
             used |= _names_of_pid(pid)
     return used
+
+
+def shm_owners(names: Iterable[str]) -> dict[str, list[int]]:
+    """Give the live processes that map or hold open each of ``names``."""
+    names = set(names)
+    found: dict[str, list[int]] = {n: [] for n in names}
+    for pid in os.listdir('/proc'):
+        if pid.isdigit():
+            for n in _names_of_pid(pid) & names:
+                found[n].append(int(pid))
+    return found
 
 
 def _try_flock(path: Path) -> Optional[int]:
@@ -106,7 +124,7 @@ def _age_s(name: str, now: float) -> float:
 
 
 def cleanup_shm(before: Optional[Iterable[str]] = None, min_age_s: float = 0.0,
-                dry_run: bool = False) -> list[str]:
+                dry_run: bool = False, ignore_pids: Iterable[int] = ()) -> list[str]:
     """
     Remove the Fast DDS files no live process owns; returns their names.
 
@@ -115,13 +133,17 @@ def cleanup_shm(before: Optional[Iterable[str]] = None, min_age_s: float = 0.0,
     in /dev/shm (what ``clean_shm`` does after a killed run). Files younger
     than ``min_age_s`` are kept: a participant being created has not locked or
     mapped its files yet. ``dry_run``: remove nothing, return what would go.
+    ``ignore_pids``: processes whose maps and open files do not count as
+    owning (a test session's own, once its tests are over: Fast DDS keeps a
+    dead peer's segment mapped in every process that read from it); a lock
+    they hold still does, so a participant of theirs that lives keeps its files.
     """
     now = time.time()
     new = shm_snapshot() - set(before or ())
     new = {n for n in new if _age_s(n, now) >= min_age_s}
     if not new:
         return []
-    in_use = shm_in_use()
+    in_use = shm_in_use(ignore_pids)
     removed: list[str] = []
 
     def _unlink(name: str) -> None:

@@ -47,12 +47,6 @@ def _clean_shm(*args, env):
     return res.stdout
 
 
-def _own_port(name):
-    """Whether a port segment belongs to one domain (7400 + 250 d + ...), not shared by all."""
-    digits = name[len('fastdds_port'):]
-    return not name.startswith('fastdds_port') or (digits.isdigit() and int(digits) >= 7400)
-
-
 def _ownerless(names):
     """
     Segments of ``names`` that no live process maps, holds open or keeps locked.
@@ -63,7 +57,7 @@ def _ownerless(names):
     """
     in_use = shm.shm_in_use()
     return {n for n in names if not n.endswith('_el') and not n.startswith('sem.')
-            and _own_port(n) and n not in in_use and f'{n}_el' not in in_use}
+            and not shm.shared_port(n) and n not in in_use and f'{n}_el' not in in_use}
 
 
 def _leave_stale_files(graph, make_domain, attempt):
