@@ -26,7 +26,7 @@ import os
 import time
 from typing import Dict, List, Sequence
 
-from . import baseline_case, kernel_case, record_case, sensor_case
+from . import baseline_case, kernel_case, machine_speed, record_case, sensor_case
 from .config import (ALL_CASES, display_path, FULL_ONLY_CASES, OPTIONAL_CASES,
                      PINGPONG_VARIANTS)
 from .pingpong_case import pingpong_commands
@@ -166,7 +166,7 @@ def findings(r: Results) -> List[str]:
     notes += (kernel_case.findings(m, r.ncpu, load) + sensor_case.findings(m, load)
               + record_case.findings(m) + baseline_case.findings(m, old))
     return (notes + _cpu_finding(m) + _scale_finding(r, m) + _memory_finding(r)
-            + _retry_finding(r))
+            + machine_speed.findings(r.rounds) + _retry_finding(r))
 
 
 def _retry_finding(r: Results) -> List[str]:
@@ -254,6 +254,10 @@ def _method(r: Results) -> List[str]:
         '- The graph is held against the tuned ping-pong run just before it and again just '
         'after it, on the same core (the mean of the two; the row "after / before" says how far '
         'the machine moved between them): a core of this shared VM changes speed over seconds.',
+        "- The machine's own speed: before every case of a round, and after its last, the bench "
+        'times one fixed pure-Python loop pinned to each core in turn (`machine_speed`, thread '
+        'CPU time); the rows "- machine" give its fastest and slowest probe of the round, and '
+        'a finding says when they differ by 15 % or more.',
         f'- Sizes: ping-pongs measured for {s.pingpong_s} s after {s.pingpong_warmup} round '
         f'trips; graph {s.graph_duration_s} s simulated '
         f'({int(s.graph_duration_s * 1214_000):,} samples), composed {s.composed_duration_s} s, '

@@ -27,7 +27,7 @@ import os
 import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
-from . import native_stacks, record_case, scale_case
+from . import machine_speed, native_stacks, record_case, scale_case
 from .baseline import Tree
 from .baseline_case import BaselineBench
 from .config import Sizes
@@ -244,29 +244,34 @@ class BenchRun:
     def run_round(self, r: int, eng: Optional[EngineBench], ens: Optional[EnsembleBench],
                   kb: Optional[KernelBench] = None, sb: Optional[SensorBench] = None,
                   bb: Optional[BaselineBench] = None) -> Dict[str, float]:
-        """Run every case once; the round's figures."""
+        """Run every case once, each after a probe of the machine's speed; the round's figures."""
         v: Dict[str, float] = {}
         logs = os.path.join(self.log_dir, f'round{r}')
+        cpus = sorted(os.sched_getaffinity(0))
+        steps: List[Tuple[str, Callable[[], None]]] = []
         if kb is not None:
-            self._kernel(v, kb)
+            steps.append(('kernel', lambda: self._kernel(v, kb)))
         if sb is not None:
-            self._attempt(r, 'sensor', logs, lambda d: self._sensor(v, sb, d, kb))
-        if 'pingpong' in self.cases or 'graph' in self.cases:
-            self._attempt(r, 'pingpong', logs, lambda d: self._pingpongs(v, d))
-        if 'graph' in self.cases:
-            self._attempt(r, 'graph', logs, lambda d: self._graph(v, d))
-        if 'record' in self.cases:
-            self._attempt(r, 'record', logs, lambda d: self._record(v, d))
-        if 'composed' in self.cases:
-            self._attempt(r, 'composed', logs, lambda d: self._composed(v, d))
+            steps.append(('sensor', lambda: self._attempt(
+                r, 'sensor', logs, lambda d: self._sensor(v, sb, d, kb))))
+        for case, run in (('pingpong', self._pingpongs), ('graph', self._graph),
+                          ('record', self._record), ('composed', self._composed)):
+            if case in self.cases or (case == 'pingpong' and 'graph' in self.cases):
+                steps.append((case, lambda case=case, run=run: self._attempt(
+                    r, case, logs, lambda d: run(v, d))))
         if eng is not None:
-            self._engine(v, eng)
+            steps.append(('engine', lambda: self._engine(v, eng)))
         if ens is not None:
-            self._ensemble(v, ens)
+            steps.append(('ensemble', lambda: self._ensemble(v, ens)))
         if 'scale' in self.cases:
-            self._attempt(r, 'scale', logs, lambda d: self._scale(v, d))
+            steps.append(('scale', lambda: self._attempt(
+                r, 'scale', logs, lambda d: self._scale(v, d))))
         if bb is not None:
-            self._baseline(v, bb, r, logs)
+            steps.append(('baseline', lambda: self._baseline(v, bb, r, logs)))
+        for case, step in steps + [('end', lambda: None)]:
+            v[f'machine_ms_before_{case}'] = machine_speed.probe(cpus)
+            step()
+        machine_speed.round_figures(v, [case for case, _ in steps] + ['end'])
         return v
 
     def _memory(self) -> None:

@@ -181,8 +181,16 @@ LATER_ROWS = (
      'K={n}: split / a core per gyro, CPU per loop sample'),
 )
 
+#: the machine's own speed over each round (machine_speed: a fixed loop before every case)
+MACHINE_ROWS = (
+    ('- machine', 'machine_ms_fastest',
+     "a fixed workload's CPU time, its fastest probe of the round (one before every case) [ms]"),
+    ('- machine', 'machine_ms_slowest', 'the same workload, its slowest probe of the round [ms]'),
+    ('- machine', 'machine_spread', "slowest / fastest: how far the machine's speed moved"),
+)
+
 #: the rows the case modules define, after LATER_ROWS
-CASE_ROWS = sensor_case.ROWS + baseline_case.ROWS
+CASE_ROWS = sensor_case.ROWS + baseline_case.ROWS + MACHINE_ROWS
 
 
 def _row(s: Dict[str, List[float]], case: str, key: str, what: str) -> Row:

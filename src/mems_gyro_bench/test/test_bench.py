@@ -66,6 +66,7 @@ def test_bench_quick_writes_every_section(tmp_path):
                    'python -m mems_gyro_bench.imu_counter --expect',
                    'triad / one gyro, both without noise',
                    'one gyro: what the noise adds to a sample [ns]',
+                   "slowest / fastest: how far the machine's speed moved",
                    'python -m mems_gyro_bench --quick --full --quiet --out BENCHMARKS.md'):
         assert needle in text, needle
     # the table printed on stdout has the target column
@@ -85,6 +86,10 @@ def test_bench_quick_writes_every_section(tmp_path):
     assert strip(rendered) == strip(text)
     saved = json.loads((tmp_path / 'logs' / 'results.json').read_text())
     assert saved['params'] == 'config/r1_paper.yaml' and saved['rounds']
+    # the machine's speed probed before every case of a round, and once after the last
+    probed = [k for k in saved['rounds'][0] if k.startswith('machine_ms_before_')]
+    assert probed[0] == 'machine_ms_before_kernel' and probed[-1] == 'machine_ms_before_end'
+    assert {'machine_ms_before_graph', 'machine_ms_before_record'} <= set(probed)
 
 
 def test_render_relativises_an_old_runs_install_path(tmp_path):

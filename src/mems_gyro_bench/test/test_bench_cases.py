@@ -607,3 +607,48 @@ def test_the_recording_finding_names_the_loop_pairs_cpu_when_the_rate_misses():
     assert 'loop pair used' not in record_case.findings(m)[0]
     m['recorded/graph'] = 0.76
     assert record_case.findings(m) == []
+
+
+def test_the_machine_probe_runs_on_each_core_in_turn_and_gives_the_thread_its_cores_back(
+        monkeypatch):
+    from mems_gyro_bench import machine_speed
+    was = os.sched_getaffinity(0)
+    real_loop = machine_speed.workload_ms
+    pins, times = [], iter([40.0, 60.0])
+    real = os.sched_setaffinity
+    monkeypatch.setattr(machine_speed.os, 'sched_setaffinity',
+                        lambda pid, cpus: (pins.append(set(cpus)), real(pid, cpus)))
+    monkeypatch.setattr(machine_speed, 'workload_ms',
+                        lambda work: (pins.append(('ran', work)), next(times))[1])
+    cpus = sorted(was)[:2]
+    assert machine_speed.probe(cpus, work=1000) == pytest.approx(
+        (40.0 + 60.0) / 2 if len(cpus) == 2 else 40.0)
+    expected = []
+    for cpu in cpus:
+        expected += [{cpu}, ('ran', 1000)]
+    assert pins == expected + [was]
+    assert os.sched_getaffinity(0) == was
+    assert real_loop(1000) > 0.0      # the real loop, on the real clock
+
+
+def test_a_round_that_saw_the_machine_change_speed_says_how_far_and_between_which_cases():
+    from mems_gyro_bench import machine_speed
+    steady = {'machine_ms_before_graph': 40.0, 'machine_ms_before_record': 42.0,
+              'machine_ms_before_end': 41.0}
+    moved = {'machine_ms_before_graph': 40.0, 'machine_ms_before_record': 80.0,
+             'machine_ms_before_end': 50.0}
+    for v in (steady, moved):
+        machine_speed.round_figures(v, ['graph', 'record', 'scale', 'end'])  # scale: not run
+    assert (steady['machine_ms_fastest'], steady['machine_ms_slowest']) == (40.0, 42.0)
+    assert moved['machine_spread'] == pytest.approx(2.0)
+    assert machine_speed.findings([steady]) == []
+    assert machine_speed.findings([steady, moved]) == [
+        "The machine's own speed moved within a round: the fixed workload probed before each "
+        'case took round 2: 40..80 ms (2.00 x). A ratio of two runs of such a round that misses '
+        "its target by less than that spread may be the machine's, not the code's "
+        '(`machine_ms_before_<case>` in results.json says which runs it fell between).']
+    r = _results([steady, moved], cases=('graph', 'record'))
+    rows = {row[1]: row for row in table.table_rows(r)}
+    spread_row = rows["slowest / fastest: how far the machine's speed moved"]
+    assert spread_row[0] == '- machine' and spread_row[3] == '1.05..2'
+    assert any(n.startswith("The machine's own speed moved") for n in report.findings(r))
