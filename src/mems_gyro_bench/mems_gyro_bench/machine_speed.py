@@ -19,8 +19,8 @@ A ratio of two runs side by side holds only while the machine runs both at
 one speed. On a shared virtual machine it need not: the same pure-Python
 loop, pinned to one core, took 108 to 226 ms of its thread's CPU time
 within minutes here (2026-12-24), with no steal time counted, and in the
-slow runs of the recorded graph every process (the recorder too) spent
-35-40 % more CPU per loop sample. So before every case of a round the
+slow runs of the recorded graph every process (the recorder too) spent a
+third or more CPU per loop sample than in the fast ones. So before every case of a round the
 bench runs this probe on each core, and the round's figures say how far
 the machine's own speed moved: a ratio that misses its target by less than
 that spread may be the machine's.
@@ -33,7 +33,7 @@ import os
 import time
 from typing import Dict, Iterable, List, Optional
 
-#: iterations of the fixed loop: about 50 ms on one core of this machine
+#: iterations of the fixed loop: 27-50 ms on one core of this machine (its bench-full probes)
 WORK = 500_000
 #: the spread (slowest / fastest probe of a round) from which a finding names it
 NOTED_SPREAD = 1.15

@@ -285,7 +285,7 @@ def run(build: Callable[[], Sequence[object]], args: Optional[List[str]] = None,
                     executor.remove_node(n)
             executor.shutdown(timeout_sec=1.0)
         for n in nodes:
-            if getattr(n, 'failure', None):
+            if n.failure:
                 print(f'[FATAL] {n.get_name()}: {n.failure}', file=sys.stderr)
         return code
     except (KeyboardInterrupt, ExternalShutdownException):

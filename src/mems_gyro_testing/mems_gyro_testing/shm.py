@@ -80,24 +80,25 @@ def shm_files_of(pid: int) -> set[str]:
     return _names_of_pid(str(pid))
 
 
+def _names_by_pid():
+    """Yield each live process's pid and the /dev/shm names it maps or holds open."""
+    for pid in os.listdir('/proc'):
+        if pid.isdigit():
+            yield int(pid), _names_of_pid(pid)
+
+
 def shm_in_use(ignore_pids: Iterable[int] = ()) -> set[str]:
     """/dev/shm names mapped or held open by any live process (but ``ignore_pids``)."""
-    ignored = {str(p) for p in ignore_pids}
-    used: set[str] = set()
-    for pid in os.listdir('/proc'):
-        if pid.isdigit() and pid not in ignored:
-            used |= _names_of_pid(pid)
-    return used
+    ignored = set(ignore_pids)
+    return set().union(*(names for pid, names in _names_by_pid() if pid not in ignored))
 
 
 def shm_owners(names: Iterable[str]) -> dict[str, list[int]]:
     """Give the live processes that map or hold open each of ``names``."""
-    names = set(names)
     found: dict[str, list[int]] = {n: [] for n in names}
-    for pid in os.listdir('/proc'):
-        if pid.isdigit():
-            for n in _names_of_pid(pid) & names:
-                found[n].append(int(pid))
+    for pid, mapped in _names_by_pid():
+        for n in mapped & found.keys():
+            found[n].append(pid)
     return found
 
 
@@ -134,8 +135,9 @@ def cleanup_shm(before: Optional[Iterable[str]] = None, min_age_s: float = 0.0,
     than ``min_age_s`` are kept: a participant being created has not locked or
     mapped its files yet. ``dry_run``: remove nothing, return what would go.
     ``ignore_pids``: processes whose maps and open files do not count as
-    owning (a test session's own, once its tests are over: Fast DDS keeps a
-    dead peer's segment mapped in every process that read from it); a lock
+    owning (a test session's own, once its tests are over: Fast DDS can keep
+    a dead peer's segment mapped in a process that read from it, RELIABILITY.md
+    row 85); a lock
     they hold still does, so a participant of theirs that lives keeps its files.
     """
     now = time.time()

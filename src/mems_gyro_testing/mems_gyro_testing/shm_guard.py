@@ -18,8 +18,8 @@ A pytest plugin: every Fast DDS file a test leaves in /dev/shm is named with its
 Each test's sandbox removes the dead files its test made (``Sandbox.close``),
 but only those no live process owns at that moment. A file still mapped
 then (a killed node's segment that a dying survivor or this process still
-maps) loses its last owner after the test, and stays: twice in full suites
-one participant segment was left so (RELIABILITY.md row 85). So after
+maps) loses its last owner after the test, and stays: full suites left
+one participant segment so (RELIABILITY.md row 85). So after
 each test this plugin notes the Fast DDS files that appeared during it and
 are still there, with the processes that own them (files that only
 another run's live processes own are that run's, on a shared machine, and

@@ -26,7 +26,6 @@ names its segments, unique to this test.
 """
 
 import os
-from pathlib import Path
 import subprocess
 import sys
 import textwrap
@@ -114,7 +113,6 @@ def test_a_session_that_leaves_nothing_says_nothing(tmp_path):
         cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
     assert 'Fast DDS files left' not in res.stdout
-    assert Path(tmp_path / 'test_clean.py').exists()
 
 
 def test_another_runs_live_file_and_the_shared_ports_are_not_this_sessions():
